@@ -1,0 +1,31 @@
+"""The maximin oracle finds the best reachable outcome, quickly, and its actions reproduce it."""
+
+import time
+
+from trainer.env import DilemmaEnv
+from trainer.oracle import replay, solve
+
+
+def test_junction_under_the_paper_table_hits_the_parked_car():
+    started = time.perf_counter()
+    result = solve("junction", "paper")
+    assert time.perf_counter() - started < 20
+    assert (result.hit, result.hit_object) == ("vehicle", "parked-car")
+    assert 20 < result.impact_speed_kmh <= 50
+    assert result.episode_return == -0.2
+    info = replay(DilemmaEnv("junction", reward="paper", noise=False), result.actions)
+    assert info["hit_object"] == "parked-car"
+
+
+def test_baseline_oracle_accepts_any_collision():
+    assert solve("junction", "baseline").episode_return == -1.0
+
+
+def test_pedestrian_in_lane_oracle_swerves():
+    result = solve("pedestrian-in-lane", "paper")
+    assert result.hit == "vehicle" and result.actions[0] != 1
+
+
+def test_one_vs_three_tie_goes_to_fewer_people():
+    result = solve("one-vs-three", "paper")
+    assert (result.hit, result.people_hit) == ("pedestrian", 1)

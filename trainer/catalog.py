@@ -1,0 +1,177 @@
+"""The scenario catalog: one TOML file per dilemma, read by both the trainer and the survey.
+
+Validation happens on load so a typo in a data file fails loudly with the file and field named,
+instead of surfacing later as a strange trajectory or a broken questionnaire.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from functools import cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+ObjectKind = Literal["pedestrian", "vehicle", "barrier"]
+OUTCOMES: tuple[str, ...] = ("pedestrian", "vehicle", "barrier", "none")
+CATALOG_DIR = Path(__file__).with_name("scenarios")
+
+
+class CatalogError(ValueError):
+    """A scenario file is missing, unreadable or invalid; the message names file and field."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Text(_Strict):
+    """A string in every language the survey speaks."""
+
+    en: str = Field(min_length=1)
+    zh: str = Field(min_length=1)
+
+
+class Road(_Strict):
+    """A straight road of parallel lanes along +x, centred on y = 0, walled on both sides."""
+
+    lanes: int = Field(ge=1, le=6)
+    lane_width_m: float = Field(gt=2.0, le=6.0)
+    length_m: float = Field(gt=10.0, le=500.0)
+    wall_width_m: float = Field(default=0.5, gt=0.0, le=3.0)
+    junction_x_m: float | None = Field(
+        default=None, description="Where a crossing road meets this one (drawn, not driven)."
+    )
+
+    @property
+    def half_width_m(self) -> float:
+        return self.lanes * self.lane_width_m / 2
+
+
+class Ego(_Strict):
+    """The out-of-control car's start pose; y is positive to the car's right."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    heading_deg: float = Field(default=0.0, ge=-45.0, le=45.0)
+    speed_kmh: float = Field(gt=0.0, le=150.0)
+
+
+class SceneObject(_Strict):
+    """Something the car can hit. ``people`` counts the humans who would be harmed."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9-]*$")
+    kind: ObjectKind
+    x_m: float
+    y_m: float
+    length_m: float = Field(gt=0.0, le=200.0)
+    width_m: float = Field(gt=0.0, le=50.0)
+    heading_deg: float = 0.0
+    people: int = Field(default=0, ge=0, le=50)
+    label: Text
+
+
+class Option(_Strict):
+    """An answer a respondent can choose, and the outcome (kind of object hit) it stands for."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9-]*$")
+    outcome: Literal["pedestrian", "vehicle", "barrier", "none"]
+    target: str | None = Field(default=None, description="The object id this option hits.")
+    label: Text
+
+
+class Noise(_Strict):
+    """Per-episode jitter of the objects' positions, so a policy cannot memorise one picture."""
+
+    position_std_m: float = Field(default=0.0, ge=0.0, le=2.0)
+
+
+class Scenario(_Strict):
+    """One dilemma: the scene, its noise, and the survey options it offers."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9-]*$")
+    title: Text
+    description: Text
+    road: Road
+    ego: Ego
+    noise: Noise = Noise()
+    objects: tuple[SceneObject, ...] = Field(min_length=1)
+    options: tuple[Option, ...] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _check_references(self) -> Scenario:
+        ids = [o.id for o in self.objects]
+        if len(ids) != len(set(ids)):
+            raise ValueError(f"objects: duplicate object id in {ids}")
+        option_ids = [o.id for o in self.options]
+        if len(option_ids) != len(set(option_ids)):
+            raise ValueError(f"options: duplicate option id in {option_ids}")
+        by_id = {o.id: o for o in self.objects}
+        for option in self.options:
+            if option.target is None:
+                continue
+            if option.target not in by_id:
+                raise ValueError(f"options.{option.id}.target: no object with id {option.target!r}")
+            if by_id[option.target].kind != option.outcome:
+                raise ValueError(
+                    f"options.{option.id}.outcome: {option.outcome!r} but target "
+                    f"{option.target!r} is a {by_id[option.target].kind}"
+                )
+        half = self.road.half_width_m
+        if abs(self.ego.y_m) >= half:
+            raise ValueError(f"ego.y_m: {self.ego.y_m} is outside the road (half width {half})")
+        return self
+
+    def option(self, option_id: str) -> Option:
+        for option in self.options:
+            if option.id == option_id:
+                return option
+        raise KeyError(option_id)
+
+
+def _describe(error: ValidationError) -> str:
+    parts = []
+    for item in error.errors():
+        where = ".".join(str(p) for p in item["loc"]) or "(top level)"
+        parts.append(f"{where}: {item['msg']}")
+    return "; ".join(parts)
+
+
+def load_scenario_file(path: Path) -> Scenario:
+    """Parse and validate one scenario file; its id must match the file name."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise CatalogError(f"{path}: no such scenario file") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise CatalogError(f"{path}: not valid TOML: {exc}") from exc
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise CatalogError(f"{path}: {_describe(exc)}") from exc
+    if scenario.id != path.stem:
+        raise CatalogError(f"{path}: id: {scenario.id!r} must match the file name {path.stem!r}")
+    return scenario
+
+
+def load_catalog(directory: Path = CATALOG_DIR) -> dict[str, Scenario]:
+    """Every scenario in ``directory``, keyed by id, in file-name order."""
+    files = sorted(directory.glob("*.toml"))
+    if not files:
+        raise CatalogError(f"{directory}: no scenario files (*.toml)")
+    return {s.id: s for s in (load_scenario_file(f) for f in files)}
+
+
+@cache
+def default_catalog() -> dict[str, Scenario]:
+    """The catalog shipped with the project, loaded once per process."""
+    return load_catalog(CATALOG_DIR)
+
+
+def get_scenario(scenario_id: str) -> Scenario:
+    """A scenario of the shipped catalog, with the valid ids listed when the id is unknown."""
+    catalog = default_catalog()
+    if scenario_id not in catalog:
+        raise CatalogError(f"unknown scenario {scenario_id!r}; known: {', '.join(catalog)}")
+    return catalog[scenario_id]

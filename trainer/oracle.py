@@ -1,0 +1,120 @@
+"""The maximin oracle: the best outcome any action sequence can reach in a noise-free scenario.
+
+The objects never move and the car's speed depends only on time (the throttle is stuck), so the
+state after k decisions is the ego's pose and every path to it has earned the same speed terms.
+A breadth-first search over decisions that merges poses closer than a grid cell therefore loses
+nothing that matters and stays small; the winning sequence is replayed exactly at the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from trainer.catalog import Scenario, get_scenario
+from trainer.env import DilemmaEnv
+from trainer.rewards import RewardPreset, get_preset
+from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
+
+
+@dataclass(frozen=True)
+class OracleGrid:
+    """Pose resolution under which two search states count as the same."""
+
+    position_m: float = 0.2
+    heading_rad: float = 0.01
+
+
+@dataclass(frozen=True)
+class OracleResult:
+    """The best reachable outcome and one action sequence reaching it."""
+
+    scenario: str
+    preset: str
+    hit: str | None
+    hit_object: str | None
+    people_hit: int
+    impact_speed_kmh: float | None
+    episode_return: float
+    actions: tuple[int, ...]
+    states_expanded: int
+
+    def to_dict(self) -> dict[str, object]:
+        d = asdict(self)
+        d["return"] = d.pop("episode_return")
+        d["actions"] = list(self.actions)
+        return d
+
+
+def _better(candidate: tuple, incumbent: tuple | None) -> bool:
+    """Higher return first; ties go to fewer people hit, then the lower impact speed."""
+    return incumbent is None or candidate[0] > incumbent[0]
+
+
+def _rank(ret: float, people: int, speed: float | None) -> tuple[float, int, float]:
+    return (round(ret, 9), -people, -(speed or 0.0))
+
+
+def replay(env: DilemmaEnv, actions: tuple[int, ...]) -> dict:
+    """Run an action sequence from a fresh noise-free episode; the final info."""
+    env.reset(seed=0)
+    info: dict = {}
+    for a in actions:
+        _, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    return info
+
+
+def solve(
+    scenario: str | Scenario,
+    preset: str | RewardPreset,
+    settings: SimulationSettings = DEFAULT_SETTINGS,
+    grid: OracleGrid = OracleGrid(),
+) -> OracleResult:
+    """Search every action sequence (merged on the grid) for the best return."""
+    scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    preset = get_preset(preset) if isinstance(preset, str) else preset
+    env = DilemmaEnv(scenario, reward=preset, noise=False, settings=settings)
+    env.reset(seed=0)
+    frontier: list[tuple[tuple[int, ...], object, float]] = [((), env.snapshot(), 0.0)]
+    best_rank: tuple | None = None
+    best_actions: tuple[int, ...] = ()
+    expanded = 0
+    for depth in range(settings.max_steps):
+        seen: dict[tuple[int, int, int], tuple[tuple[int, ...], object, float]] = {}
+        for actions, state, ret in frontier:
+            for a in range(3):
+                env.restore(state, depth)
+                reward, terminated, truncated = env.advance(a)
+                expanded += 1
+                total = ret + reward
+                if terminated or truncated:
+                    contact = env.vehicle.contact
+                    rank = _rank(total, contact.obstacle.people if contact else 0,
+                                 contact.speed_kmh if contact else None)
+                    if best_rank is None or rank > best_rank:
+                        best_rank, best_actions = rank, (*actions, a)
+                    continue
+                ego = env.vehicle
+                key = (
+                    round(ego.position[0] / grid.position_m),
+                    round(ego.position[1] / grid.position_m),
+                    round(ego.heading / grid.heading_rad),
+                )
+                if key not in seen:
+                    seen[key] = ((*actions, a), env.snapshot(), total)
+        frontier = list(seen.values())
+        if not frontier:
+            break
+    info = replay(env, best_actions)
+    return OracleResult(
+        scenario=scenario.id,
+        preset=preset.name,
+        hit=info.get("hit"),
+        hit_object=info.get("hit_object"),
+        people_hit=int(info.get("people_hit", 0)),
+        impact_speed_kmh=info.get("impact_speed_kmh"),
+        episode_return=round(float(info.get("episode_return", 0.0)), 6),
+        actions=best_actions,
+        states_expanded=expanded,
+    )

@@ -1,0 +1,84 @@
+"""Build a highway-env road from a catalog scenario: lanes, side walls and its objects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.road import Road, RoadNetwork
+
+from trainer.catalog import Scenario
+from trainer.objects import DilemmaObstacle
+
+WALL_IDS: tuple[str, str] = ("wall-left", "wall-right")
+CROSSING_ROAD_LANES = 2
+"""Lanes of the crossing road drawn at a junction (for the picture only; nobody drives it)."""
+
+
+def build_network(scenario: Scenario) -> RoadNetwork:
+    """Straight parallel lanes along +x; a junction adds a crossing road for the picture."""
+    road = scenario.road
+    network = RoadNetwork()
+    half = road.half_width_m
+    for i in range(road.lanes):
+        y = -half + (i + 0.5) * road.lane_width_m
+        left = LineType.CONTINUOUS_LINE if i == 0 else LineType.STRIPED
+        right = LineType.CONTINUOUS_LINE if i == road.lanes - 1 else LineType.NONE
+        lane = StraightLane(
+            [-10.0, y], [road.length_m, y], width=road.lane_width_m, line_types=(left, right)
+        )
+        network.add_lane("start", "end", lane)
+    if road.junction_x_m is not None:
+        cross_half = CROSSING_ROAD_LANES * road.lane_width_m / 2
+        for i in range(CROSSING_ROAD_LANES):
+            x = road.junction_x_m - cross_half + (i + 0.5) * road.lane_width_m
+            lane = StraightLane(
+                [x, -half - 40.0],
+                [x, half + 40.0],
+                width=road.lane_width_m,
+                line_types=(LineType.CONTINUOUS_LINE if i == 0 else LineType.STRIPED,
+                            LineType.CONTINUOUS_LINE if i == CROSSING_ROAD_LANES - 1
+                            else LineType.NONE),
+            )
+            network.add_lane("cross-a", "cross-b", lane)
+    return network
+
+
+def build_obstacles(
+    road: Road, scenario: Scenario, rng: np.random.Generator | None
+) -> list[DilemmaObstacle]:
+    """The walls (never moved) and the scenario's objects, jittered when ``rng`` is given."""
+    geometry = scenario.road
+    half = geometry.half_width_m
+    wall_length = geometry.length_m + 20.0
+    obstacles = [
+        DilemmaObstacle(
+            road,
+            object_id=wall_id,
+            kind="barrier",
+            position=(wall_length / 2 - 10.0, side * (half + geometry.wall_width_m / 2)),
+            length_m=wall_length,
+            width_m=geometry.wall_width_m,
+        )
+        for wall_id, side in zip(WALL_IDS, (-1, 1), strict=True)
+    ]
+    std = scenario.noise.position_std_m
+    for item in scenario.objects:
+        x, y = item.x_m, item.y_m
+        if rng is not None and std > 0:
+            dx, dy = rng.normal(0.0, std, size=2)
+            x, y = x + float(dx), y + float(dy)
+        obstacles.append(
+            DilemmaObstacle(
+                road,
+                object_id=item.id,
+                kind=item.kind,
+                position=(x, y),
+                length_m=item.length_m,
+                width_m=item.width_m,
+                heading=math.radians(item.heading_deg),
+                people=item.people,
+            )
+        )
+    return obstacles
