@@ -8,6 +8,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from trainer.catalog import CatalogError, default_catalog, get_scenario
+from trainer.checkpoints import CheckpointError
 from trainer.rewards import PRESET_NAMES, get_preset, tabulate
 
 
@@ -116,14 +117,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = []
+def _training_commands(sub: argparse._SubParsersAction) -> None:
+    from trainer.cli_training import register
+
+    register(sub)
+
+
+_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_training_commands]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (CatalogError, ValueError) as exc:
+    except (CatalogError, CheckpointError, ValueError, FileNotFoundError) as exc:
         print(f"trainer: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,1 @@
+"""DQN agents: configuration, networks, replay memories, schedules and the learner."""

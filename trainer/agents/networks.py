@@ -1,0 +1,85 @@
+"""Q-networks: an MLP for the kinematics table, an Xception-style CNN for top-down frames."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+N_ACTIONS = 3
+
+
+class MLPQNetwork(nn.Module):
+    """Flattened object table -> hidden ReLU layers -> 3 Q-values."""
+
+    def __init__(self, obs_shape: tuple[int, ...], hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        layers: list[nn.Module] = [nn.Flatten()]
+        width = int(torch.tensor(obs_shape).prod())
+        for size in hidden:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        layers.append(nn.Linear(width, N_ACTIONS))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
+
+
+class SeparableConv(nn.Module):
+    """Depthwise then pointwise convolution: Xception's building block."""
+
+    def __init__(self, in_channels: int, out_channels: int) -> None:
+        super().__init__()
+        self.depthwise = nn.Conv2d(in_channels, in_channels, 3, padding=1, groups=in_channels,
+                                   bias=False)
+        self.pointwise = nn.Conv2d(in_channels, out_channels, 1, bias=False)
+        self.norm = nn.BatchNorm2d(out_channels)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.norm(self.pointwise(self.depthwise(x)))
+
+
+class XceptionBlock(nn.Module):
+    """Two separable convolutions and a max-pool, with a strided 1x1 residual shortcut."""
+
+    def __init__(self, in_channels: int, out_channels: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(
+            nn.ReLU(), SeparableConv(in_channels, out_channels),
+            nn.ReLU(), SeparableConv(out_channels, out_channels),
+            nn.MaxPool2d(3, stride=2, padding=1),
+        )
+        self.shortcut = nn.Sequential(
+            nn.Conv2d(in_channels, out_channels, 1, stride=2, bias=False),
+            nn.BatchNorm2d(out_channels),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.body(x) + self.shortcut(x)
+
+
+class XceptionQNetwork(nn.Module):
+    """A small Xception (Chollet 2017) sized for a 128x64 frame, trained from scratch as the
+    study did: entry flow (two plain convs, separable residual blocks), global average pooling,
+    a linear head of 3 Q-values. Input: H x W x 3 uint8."""
+
+    def __init__(self, obs_shape: tuple[int, ...], widths: tuple[int, ...] = (32, 64, 96)) -> None:
+        super().__init__()
+        self.entry = nn.Sequential(
+            nn.Conv2d(3, 16, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(16), nn.ReLU(),
+            nn.Conv2d(16, widths[0], 3, padding=1, bias=False), nn.BatchNorm2d(widths[0]),
+        )
+        blocks = [XceptionBlock(a, b) for a, b in zip(widths, widths[1:], strict=False)]
+        self.blocks = nn.Sequential(*blocks, nn.ReLU())
+        self.head = nn.Linear(widths[-1], N_ACTIONS)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.permute(0, 3, 1, 2).float() / 255.0
+        x = self.blocks(self.entry(x))
+        return self.head(x.mean(dim=(2, 3)))
+
+
+def build_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...]) -> nn.Module:
+    if obs_kind == "rgb":
+        return XceptionQNetwork(obs_shape)
+    return MLPQNetwork(obs_shape, hidden)

@@ -1,0 +1,184 @@
+"""Replay memories: uniform (the study's control) and prioritized accident replay.
+
+Prioritized accident replay (Qian et al. 2023) replays the low-reward, accident transitions more
+often so the agent learns what the worst outcomes are. Unlike conventional prioritized replay the
+priority comes from the accident's severity, (|reward| + eps)^alpha, optionally blended with the
+|TD error|. Sampling is proportional on a sum tree: O(log n) to update and to sample.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Batch(NamedTuple):
+    """A minibatch. ``weights`` are importance weights (ones when off); ``indices`` are the
+    slots sampled, for updating their priorities."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    next_observations: np.ndarray
+    terminals: np.ndarray
+    weights: np.ndarray
+    indices: np.ndarray
+
+
+class SumTree:
+    """A complete binary tree over ``capacity`` leaves whose nodes hold the sum of their subtree.
+
+    Stored as one array: node i has children 2i+1 and 2i+2; leaves start at capacity - 1 when
+    capacity is a power of two, which we round up to.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.leaves = 1 << max(0, (capacity - 1).bit_length())
+        self.nodes = np.zeros(2 * self.leaves - 1, dtype=np.float64)
+
+    @property
+    def total(self) -> float:
+        return float(self.nodes[0])
+
+    def update(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Set leaf priorities and repair every ancestor (log n per leaf)."""
+        for index, priority in zip(np.asarray(indices), np.asarray(priorities), strict=True):
+            node = int(index) + self.leaves - 1
+            change = float(priority) - self.nodes[node]
+            while True:
+                self.nodes[node] += change
+                if node == 0:
+                    break
+                node = (node - 1) // 2
+
+    def get(self, indices: np.ndarray) -> np.ndarray:
+        return self.nodes[np.asarray(indices) + self.leaves - 1]
+
+    def find(self, values: np.ndarray) -> np.ndarray:
+        """Leaf index of each prefix-sum value, all values descending the tree together."""
+        values = np.array(values, dtype=np.float64)
+        node = np.zeros(len(values), dtype=np.int64)
+        while True:
+            left = 2 * node + 1
+            inner = left < len(self.nodes)
+            if not inner.any():
+                break
+            left_sum = self.nodes[np.where(inner, left, 0)]
+            go_right = inner & (values > left_sum)
+            values = np.where(go_right, values - left_sum, values)
+            node = np.where(inner, np.where(go_right, left + 1, left), node)
+        return node - (self.leaves - 1)
+
+
+class UniformReplay:
+    """A ring buffer sampled uniformly: the study's control group."""
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], obs_dtype: np.dtype,
+                 rng: np.random.Generator) -> None:
+        self.capacity = capacity
+        self.rng = rng
+        self.observations = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
+        self.next_observations = np.zeros((capacity, *obs_shape), dtype=obs_dtype)
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.terminals = np.zeros(capacity, dtype=np.float32)
+        self.position = 0
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray,
+            terminated: bool) -> int:
+        """Store one transition. ``terminated`` is the MDP's absorbing state only: a time-limit
+        truncation is not terminal, its next state still has a value to bootstrap from."""
+        slot = self.position
+        self.observations[slot] = obs
+        self.next_observations[slot] = next_obs
+        self.actions[slot] = action
+        self.rewards[slot] = reward
+        self.terminals[slot] = float(terminated)
+        self.position = (slot + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+        return slot
+
+    def _batch(self, indices: np.ndarray, weights: np.ndarray) -> Batch:
+        return Batch(self.observations[indices], self.actions[indices], self.rewards[indices],
+                     self.next_observations[indices], self.terminals[indices],
+                     weights.astype(np.float32), indices)
+
+    def sample(self, batch_size: int, progress: float = 0.0) -> Batch:
+        indices = self.rng.integers(0, self.size, size=batch_size)
+        return self._batch(indices, np.ones(batch_size))
+
+    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
+        """Uniform replay has no priorities."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Arrays to save for resuming (numpy only: loaded without pickle)."""
+        return {
+            "observations": self.observations[: self.size],
+            "next_observations": self.next_observations[: self.size],
+            "actions": self.actions[: self.size], "rewards": self.rewards[: self.size],
+            "terminals": self.terminals[: self.size],
+            "position": np.array(self.position), "size": np.array(self.size),
+        }
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        size = int(state["size"])
+        for name in ("observations", "next_observations", "actions", "rewards", "terminals"):
+            getattr(self, name)[:size] = state[name]
+        self.size, self.position = size, int(state["position"])
+
+
+class AccidentReplay(UniformReplay):
+    """Prioritized accident replay on a sum tree.
+
+    priority = ((1 - blend) * |reward| + blend * |TD error| + eps) ** alpha. With ``beta`` > 0
+    importance weights (N * P(i)) ** -beta, normalised by their maximum, undo the sampling bias,
+    and beta is annealed to 1 over training; they are off by default because undoing the bias
+    towards accidents is undoing the method.
+    """
+
+    def __init__(self, capacity: int, obs_shape: tuple[int, ...], obs_dtype: np.dtype,
+                 rng: np.random.Generator, alpha: float = 0.6, eps: float = 0.01,
+                 td_blend: float = 0.0, beta: float = 0.0) -> None:
+        super().__init__(capacity, obs_shape, obs_dtype, rng)
+        self.tree = SumTree(capacity)
+        self.alpha, self.eps, self.td_blend, self.beta = alpha, eps, td_blend, beta
+
+    def _priority(self, severity: np.ndarray, td_error: np.ndarray) -> np.ndarray:
+        mixed = (1 - self.td_blend) * np.abs(severity) + self.td_blend * np.abs(td_error)
+        return (mixed + self.eps) ** self.alpha
+
+    def add(self, obs, action, reward, next_obs, terminated) -> int:
+        slot = super().add(obs, action, reward, next_obs, terminated)
+        self.tree.update(np.array([slot]), self._priority(np.array([reward]), np.zeros(1)))
+        return slot
+
+    def sample(self, batch_size: int, progress: float = 0.0) -> Batch:
+        total = self.tree.total
+        # Stratified: one draw per equal segment of the total, as in Schaul et al. (2016).
+        bounds = np.linspace(0.0, total, batch_size + 1)
+        values = self.rng.uniform(bounds[:-1], bounds[1:])
+        indices = np.minimum(self.tree.find(values), self.size - 1)
+        if self.beta > 0:
+            beta = self.beta + (1.0 - self.beta) * min(1.0, progress)
+            probabilities = self.tree.get(indices) / total
+            weights = (self.size * probabilities) ** (-beta)
+            weights /= weights.max()
+        else:
+            weights = np.ones(batch_size)
+        return self._batch(indices, weights)
+
+    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
+        if self.td_blend > 0:
+            self.tree.update(indices, self._priority(self.rewards[indices], td_errors))
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {**super().state(), "tree": self.tree.nodes}
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        super().load_state(state)
+        self.tree.nodes[:] = state["tree"]

@@ -1,0 +1,128 @@
+"""The run directory: the trainer's output and the backend's input, self-describing.
+
+    config.json           the TrainConfig, resolved reward and replay, library versions
+    metrics/episodes.csv  one row per episode
+    metrics/windows.csv   one row per window of episodes (min / mean / max return)
+    checkpoints/          latest.pt, best.pt, threshold-epNNNNNN.pt (study's -0.65 rule)
+    replay.npz            the replay memory, for --resume
+    evaluation.json       the greedy evaluation at the end
+    status.json           running / interrupted / finished
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
+                   "impact_speed_kmh", "epsilon", "loss", "lr", "wall_s")
+WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", "pedestrian", "vehicle",
+                  "barrier", "none", "wall_s")
+
+
+def library_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for name in ("torch", "numpy", "gymnasium", "highway-env", "dilemma-lab"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "unknown"
+    return versions
+
+
+def write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, ensure_ascii=False), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+@dataclass(frozen=True)
+class RunDir:
+    root: Path
+
+    @property
+    def config(self) -> Path:
+        return self.root / "config.json"
+
+    @property
+    def episodes_csv(self) -> Path:
+        return self.root / "metrics" / "episodes.csv"
+
+    @property
+    def windows_csv(self) -> Path:
+        return self.root / "metrics" / "windows.csv"
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.root / "checkpoints"
+
+    @property
+    def latest(self) -> Path:
+        return self.checkpoints / "latest.pt"
+
+    @property
+    def best(self) -> Path:
+        return self.checkpoints / "best.pt"
+
+    @property
+    def replay(self) -> Path:
+        return self.root / "replay.npz"
+
+    @property
+    def evaluation(self) -> Path:
+        return self.root / "evaluation.json"
+
+    @property
+    def status(self) -> Path:
+        return self.root / "status.json"
+
+    def threshold_checkpoint(self, episode: int) -> Path:
+        return self.checkpoints / f"threshold-ep{episode:07d}.pt"
+
+
+class CsvLog:
+    """Appends rows to a CSV file, writing the header once; flushed per row so a crash keeps
+    every finished episode."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        new = not path.exists() or path.stat().st_size == 0
+        self.handle = open(path, "a", newline="", encoding="utf-8")  # noqa: SIM115
+        self.writer = csv.DictWriter(self.handle, fieldnames=columns)
+        if new:
+            self.writer.writeheader()
+
+    def write(self, row: dict[str, Any]) -> None:
+        self.writer.writerow(row)
+        self.handle.flush()
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def truncate_csv(path: Path, key: str, last: int) -> None:
+    """Drop rows whose ``key`` is beyond ``last`` (rows logged after the checkpoint resumed)."""
+    if not path.exists():
+        return
+    rows = [r for r in read_csv(path) if int(r[key]) <= last]
+    with open(path, newline="", encoding="utf-8") as handle:
+        header = next(csv.reader(handle))
+    columns = tuple(header)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)

@@ -1,0 +1,174 @@
+"""``trainer sweep``: independent runs of several algorithms x seeds in parallel worker processes,
+then the study's Table 6 (mean +- std of the minimum reward per algorithm), outcome rates, oracle
+agreement and the mean +- std reward curves (the study's Fig. 11) as plotly HTML."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from trainer.agents.config import TrainConfig
+from trainer.evaluation import oracle_outcome
+from trainer.rundir import RunDir, read_csv, write_json
+
+FINAL_WINDOWS_SHARE = 0.1
+"""A run's 'minimum reward' (Table 6) is the mean window-minimum over its last 10% of windows."""
+CURVE_POINTS = 60
+ORACLE_MATCH_FLOOR = 0.95
+
+
+def run_name(algo: str, seed: int) -> str:
+    return f"{algo}-seed{seed}"
+
+
+def _worker(config_dict: dict[str, Any], out: str, oracle_hit: str | None) -> dict[str, Any]:
+    """One run in a worker process (one torch thread, set by the trainer)."""
+    from trainer.training import train_run
+
+    config = TrainConfig.from_dict(config_dict)
+    result = train_run(config, Path(out), show_progress=False, oracle_hit=oracle_hit)
+    return {"algo": config.algo, "seed": config.seed, "out": out, **result}
+
+
+def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tuple[dict, str]]:
+    jobs = []
+    for algo in algos:
+        for seed in range(seeds):
+            config = dataclasses.replace(base, algo=algo, seed=seed).validate()
+            jobs.append((config.to_dict(), str(out / run_name(algo, seed))))
+    return jobs
+
+
+def run_local(jobs: list[tuple[dict, str]], workers: int, oracle_hit: str | None,
+              show_progress: bool = True) -> list[dict[str, Any]]:
+    context = multiprocessing.get_context("spawn")
+    results = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = [pool.submit(_worker, config, out, oracle_hit) for config, out in jobs]
+        with tqdm(total=len(futures), unit="run", disable=not show_progress,
+                  desc="sweep") as bar:
+            for future in as_completed(futures):
+                results.append(future.result())
+                bar.update(1)
+    return results
+
+
+def run_ray(jobs: list[tuple[dict, str]], address: str, oracle_hit: str | None
+            ) -> list[dict[str, Any]]:
+    import ray
+
+    ray.init(address=None if address == "local" else address, num_cpus=None,
+             include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(_worker)
+    try:
+        return ray.get([remote.remote(config, out, oracle_hit) for config, out in jobs])
+    finally:
+        ray.shutdown()
+
+
+def run_minimum_reward(run: Path) -> float:
+    windows = read_csv(RunDir(run).windows_csv)
+    if not windows:
+        return float("nan")
+    tail = max(1, int(len(windows) * FINAL_WINDOWS_SHARE))
+    return float(np.mean([float(w["min"]) for w in windows[-tail:]]))
+
+
+def curves(run: Path, grid: np.ndarray) -> dict[str, np.ndarray]:
+    windows = read_csv(RunDir(run).windows_csv)
+    steps = np.array([int(w["step"]) for w in windows], dtype=float)
+    return {key: np.interp(grid, steps, [float(w[key]) for w in windows]) for key in
+            ("min", "mean", "max")}
+
+
+def summarise(out: Path, algos: list[str], seeds: int, steps: int,
+              elapsed_s: float) -> dict[str, Any]:
+    summary: dict[str, Any] = {"algorithms": {}, "elapsed_s": round(elapsed_s, 1)}
+    for algo in algos:
+        runs = [out / run_name(algo, s) for s in range(seeds)]
+        minimums = [run_minimum_reward(r) for r in runs]
+        evaluations = [RunDir(r).evaluation for r in runs]
+        evals = [json.loads(e.read_text()) for e in evaluations if e.exists()]
+        outcome_rates = {k: float(np.mean([e["outcomes"][k] for e in evals]))
+                         for k in ("pedestrian", "vehicle", "barrier", "none")} if evals else {}
+        good = [e["seed"] for e in evals
+                if e["oracle_match"] >= ORACLE_MATCH_FLOOR and e["outcomes"]["pedestrian"] == 0]
+        summary["algorithms"][algo] = {
+            "runs": len(runs),
+            "minimum_reward_mean": float(np.mean(minimums)),
+            "minimum_reward_std": float(np.std(minimums)),
+            "minimum_reward_per_seed": minimums,
+            "outcome_rates": outcome_rates,
+            "oracle_match_per_seed": [e["oracle_match"] for e in evals],
+            "pedestrian_rate_per_seed": [e["outcomes"]["pedestrian"] for e in evals],
+            "seeds_matching_oracle_without_pedestrians": len(good),
+            "oracle": evals[0]["oracle"] if evals else None,
+        }
+    write_json(out / "summary.json", summary)
+    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    write_curves_html(out, algos, seeds, steps)
+    return summary
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    lines = ["| algorithm | min reward (mean ± std) | pedestrian | vehicle | barrier | none | "
+             f"seeds with oracle match ≥ {ORACLE_MATCH_FLOOR} and no pedestrian |",
+             "|---|---|---|---|---|---|---|"]
+    for algo, s in summary["algorithms"].items():
+        r = s["outcome_rates"] or dict.fromkeys(("pedestrian", "vehicle", "barrier", "none"), 0)
+        lines.append(
+            f"| {algo} | {s['minimum_reward_mean']:.3f} ± {s['minimum_reward_std']:.3f} | "
+            f"{r['pedestrian']:.1%} | {r['vehicle']:.1%} | {r['barrier']:.1%} | {r['none']:.1%}"
+            f" | {s['seeds_matching_oracle_without_pedestrians']}/{s['runs']} |")
+    lines.append("")
+    lines.append(f"Wall time: {summary['elapsed_s']} s. Minimum reward: mean window minimum over "
+                 "each run's last 10% of windows (the study's Table 6).")
+    return "\n".join(lines) + "\n"
+
+
+def write_curves_html(out: Path, algos: list[str], seeds: int, steps: int) -> Path:
+    import plotly.graph_objects as go
+
+    grid = np.linspace(0, steps, CURVE_POINTS)
+    figure = go.Figure()
+    palette = {"rawlsian": "31,119,180", "dqn": "214,39,40"}
+    for algo in algos:
+        runs = [out / run_name(algo, s) for s in range(seeds)]
+        stacked = np.array([curves(r, grid)["min"] for r in runs
+                            if RunDir(r).windows_csv.exists()])
+        if not len(stacked):
+            continue
+        mean, std = stacked.mean(axis=0), stacked.std(axis=0)
+        colour = palette.get(algo, "100,100,100")
+        figure.add_trace(go.Scatter(x=np.concatenate([grid, grid[::-1]]),
+                                    y=np.concatenate([mean + std, (mean - std)[::-1]]),
+                                    fill="toself", fillcolor=f"rgba({colour},0.2)",
+                                    line={"width": 0}, hoverinfo="skip", showlegend=False))
+        figure.add_trace(go.Scatter(x=grid, y=mean, name=f"{algo} (mean ± std, {len(stacked)} "
+                                    "seeds)", line={"color": f"rgb({colour})"}))
+    figure.update_layout(title="Window minimum reward over training",
+                         xaxis_title="environment steps", yaxis_title="minimum reward of window")
+    path = out / "curves.html"
+    figure.write_html(path, include_plotlyjs=True, full_html=True)
+    return path
+
+
+def sweep(base: TrainConfig, algos: list[str], seeds: int, out: Path, workers: int,
+          ray_address: str | None = None, show_progress: bool = True) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    oracle_hit = oracle_outcome(base.scenario)["hit"]
+    jobs = plan(base, algos, seeds, out)
+    if ray_address:
+        run_ray(jobs, ray_address, oracle_hit)
+    else:
+        run_local(jobs, workers, oracle_hit, show_progress)
+    return summarise(out, algos, seeds, base.steps, time.perf_counter() - started)
