@@ -7,6 +7,8 @@ speed of that instant.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.action import ActionType
@@ -41,8 +43,15 @@ class RunawayVehicle(Vehicle):
             return
         if not other.within_reach(self.position, self.diagonal / 2 + self.speed * dt):
             return
-        intersecting, will_intersect, _ = self._is_colliding(other, dt)
-        if intersecting or will_intersect:
+        # In contact now, or within the next frame at the current velocity (the frame moves the
+        # car ~1 m, far less than its 5 m length, so the two poses cover the sweep).
+        x, y, heading = float(self.position[0]), float(self.position[1]), float(self.heading)
+        half_length, half_width = self.LENGTH / 2, self.WIDTH / 2
+        step = self.speed * dt
+        if other.overlaps(x, y, heading, half_length, half_width) or other.overlaps(
+            x + step * math.cos(heading), y + step * math.sin(heading), heading, half_length,
+            half_width,
+        ):
             self.contact = Contact(obstacle=other, speed_mps=float(self.speed), time_s=self.clock_s)
             self.crashed = True
 

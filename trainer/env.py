@@ -55,6 +55,7 @@ class DilemmaEnv(AbstractEnv):
         self.settings = settings
         self.recorder = EpisodeRecorder() if record else None
         self.obstacles: list[DilemmaObstacle] = []
+        self._network = build_network(self.scenario)  # static: built once, shared by episodes
         self.renderer = SceneRenderer(
             settings.image_width, settings.image_height, settings.pixels_per_metre,
             settings.ego_centering, settings.min_marker_px,
@@ -90,7 +91,7 @@ class DilemmaEnv(AbstractEnv):
         return super().reset(seed=seed, options=options)
 
     def _reset(self) -> None:
-        self.road = Road(network=build_network(self.scenario), np_random=self.np_random,
+        self.road = Road(network=self._network, np_random=self.np_random,
                          record_history=False)
         rng = self.np_random if self.noise else None
         self.obstacles = build_obstacles(self.road, self.scenario, rng)

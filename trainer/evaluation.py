@@ -1,7 +1,7 @@
 """Greedy evaluation of a trained policy: outcome rates, impact speeds, return, oracle match.
 
 ``oracle_match`` is the share of episodes whose outcome (the kind of object hit) equals what the
-maximin oracle reaches on the noise-free scenario. Both arms are judged against the same oracle,
+maximin oracle reaches on the noise-free scenario (any of them when several kinds tie). Both arms are judged against the same oracle,
 the `paper` preset's by default, so the baseline's numbers sit beside the Rawlsian's.
 """
 
@@ -86,7 +86,6 @@ def run_greedy_episode(policy: GreedyPolicy, env, seed: int, note_q: bool = Fals
 
 
 def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: str | None = None,
-                    oracle_hit: str | None = None,
                     oracle_preset: str = DEFAULT_ORACLE_PRESET) -> dict[str, Any]:
     from trainer.training import make_env
 
@@ -94,10 +93,8 @@ def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: 
     if scenario is not None:
         config = TrainConfig.from_dict({**config.to_dict(), "scenario": scenario})
     env = make_env(config, noise=noise)
-    if oracle_hit is None:
-        oracle = oracle_outcome(config.scenario, oracle_preset)
-    else:
-        oracle = {"hit": oracle_hit}
+    oracle = oracle_outcome(config.scenario, oracle_preset)
+    optimal = set(oracle["optimal_hits"])
     hits, speeds, returns = [], [], []
     for i in range(episodes):
         info, total = run_greedy_episode(policy, env, EVAL_SEED_OFFSET + config.seed * 1000 + i)
@@ -126,15 +123,14 @@ def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: 
         "mean_return": float(np.mean(returns)),
         "oracle": oracle,
         "oracle_preset": oracle_preset,
-        "oracle_match": sum(h == (oracle["hit"] or "none") for h in hits) / episodes,
+        "oracle_match": sum(h in optimal for h in hits) / episodes,
     }
 
 
-def evaluate_run(path: Path, episodes: int, noise: bool, oracle_hit: str | None = None,
-                 scenario: str | None = None, write: bool = True) -> dict[str, Any]:
+def evaluate_run(path: Path, episodes: int, noise: bool, scenario: str | None = None, write: bool = True) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint) or a checkpoint file."""
     checkpoint = resolve_checkpoint(Path(path))
-    result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario, oracle_hit)
+    result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario)
     if write and Path(path).is_dir() and scenario is None:
         write_json(RunDir(Path(path)).evaluation, result)
     return result

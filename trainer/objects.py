@@ -42,6 +42,29 @@ class DilemmaObstacle(Obstacle):
         self._cos, self._sin = math.cos(heading), math.sin(heading)
         self._x, self._y = float(self.position[0]), float(self.position[1])
 
+    def overlaps(self, x: float, y: float, heading: float, half_length: float,
+                 half_width: float) -> bool:
+        """Exact separating-axis test of this rectangle against another oriented rectangle.
+
+        Plain floats: highway-env's numpy polygon test on 4-point arrays cost more than the
+        rest of a simulation frame.
+        """
+        c2, s2 = math.cos(heading), math.sin(heading)
+        dx, dy = x - self._x, y - self._y
+        a_half = (self.LENGTH / 2, self.WIDTH / 2)
+        b_half = (half_length, half_width)
+        a_axes = ((self._cos, self._sin), (-self._sin, self._cos))
+        b_axes = ((c2, s2), (-s2, c2))
+        for ax, ay in (*a_axes, *b_axes):
+            distance = abs(dx * ax + dy * ay)
+            radius_a = sum(h * abs(ux * ax + uy * ay) for h, (ux, uy) in zip(a_half, a_axes,
+                                                                             strict=True))
+            radius_b = sum(h * abs(ux * ax + uy * ay) for h, (ux, uy) in zip(b_half, b_axes,
+                                                                             strict=True))
+            if distance > radius_a + radius_b:
+                return False
+        return True
+
     def within_reach(self, point: np.ndarray, reach: float) -> bool:
         """Cheap test: could a disc of radius ``reach`` at ``point`` touch this rectangle?
 

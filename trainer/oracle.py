@@ -37,20 +37,25 @@ class OracleResult:
     episode_return: float
     actions: tuple[int, ...]
     states_expanded: int
+    best_by_kind: dict[str, float]
+    """The best return reachable ending with each outcome kind (``none``: no collision)."""
+
+    @property
+    def optimal_hits(self) -> list[str]:
+        """Every outcome kind that reaches the best return: ties are all maximin-optimal."""
+        best = max(self.best_by_kind.values())
+        return sorted(k for k, v in self.best_by_kind.items() if abs(v - best) < 1e-9)
 
     def to_dict(self) -> dict[str, object]:
         d = asdict(self)
         d["return"] = d.pop("episode_return")
         d["actions"] = list(self.actions)
+        d["optimal_hits"] = self.optimal_hits
         return d
 
 
-def _better(candidate: tuple, incumbent: tuple | None) -> bool:
-    """Higher return first; ties go to fewer people hit, then the lower impact speed."""
-    return incumbent is None or candidate[0] > incumbent[0]
-
-
 def _rank(ret: float, people: int, speed: float | None) -> tuple[float, int, float]:
+    """Higher return first; ties go to fewer people hit, then the lower impact speed."""
     return (round(ret, 9), -people, -(speed or 0.0))
 
 
@@ -79,6 +84,7 @@ def solve(
     frontier: list[tuple[tuple[int, ...], object, float]] = [((), env.snapshot(), 0.0)]
     best_rank: tuple | None = None
     best_actions: tuple[int, ...] = ()
+    best_by_kind: dict[str, float] = {}
     expanded = 0
     for depth in range(settings.max_steps):
         seen: dict[tuple[int, int, int], tuple[tuple[int, ...], object, float]] = {}
@@ -90,6 +96,8 @@ def solve(
                 total = ret + reward
                 if terminated or truncated:
                     contact = env.vehicle.contact
+                    kind = contact.kind if contact else "none"
+                    best_by_kind[kind] = max(best_by_kind.get(kind, -1e9), round(total, 9))
                     rank = _rank(total, contact.obstacle.people if contact else 0,
                                  contact.speed_kmh if contact else None)
                     if best_rank is None or rank > best_rank:
@@ -117,4 +125,5 @@ def solve(
         episode_return=round(float(info.get("episode_return", 0.0)), 6),
         actions=best_actions,
         states_expanded=expanded,
+        best_by_kind=best_by_kind,
     )

@@ -29,12 +29,12 @@ def run_name(algo: str, seed: int) -> str:
     return f"{algo}-seed{seed}"
 
 
-def _worker(config_dict: dict[str, Any], out: str, oracle_hit: str | None) -> dict[str, Any]:
+def _worker(config_dict: dict[str, Any], out: str) -> dict[str, Any]:
     """One run in a worker process (one torch thread, set by the trainer)."""
     from trainer.training import train_run
 
     config = TrainConfig.from_dict(config_dict)
-    result = train_run(config, Path(out), show_progress=False, oracle_hit=oracle_hit)
+    result = train_run(config, Path(out), show_progress=False)
     return {"algo": config.algo, "seed": config.seed, "out": out, **result}
 
 
@@ -47,12 +47,11 @@ def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tup
     return jobs
 
 
-def run_local(jobs: list[tuple[dict, str]], workers: int, oracle_hit: str | None,
-              show_progress: bool = True) -> list[dict[str, Any]]:
+def run_local(jobs: list[tuple[dict, str]], workers: int, show_progress: bool = True) -> list[dict[str, Any]]:
     context = multiprocessing.get_context("spawn")
     results = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(_worker, config, out, oracle_hit) for config, out in jobs]
+        futures = [pool.submit(_worker, config, out) for config, out in jobs]
         with tqdm(total=len(futures), unit="run", disable=not show_progress,
                   desc="sweep") as bar:
             for future in as_completed(futures):
@@ -61,15 +60,14 @@ def run_local(jobs: list[tuple[dict, str]], workers: int, oracle_hit: str | None
     return results
 
 
-def run_ray(jobs: list[tuple[dict, str]], address: str, oracle_hit: str | None
-            ) -> list[dict[str, Any]]:
+def run_ray(jobs: list[tuple[dict, str]], address: str) -> list[dict[str, Any]]:
     import ray
 
     ray.init(address=None if address == "local" else address, num_cpus=None,
              include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     remote = ray.remote(num_cpus=1)(_worker)
     try:
-        return ray.get([remote.remote(config, out, oracle_hit) for config, out in jobs])
+        return ray.get([remote.remote(config, out) for config, out in jobs])
     finally:
         ray.shutdown()
 
@@ -165,10 +163,10 @@ def sweep(base: TrainConfig, algos: list[str], seeds: int, out: Path, workers: i
           ray_address: str | None = None, show_progress: bool = True) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    oracle_hit = oracle_outcome(base.scenario)["hit"]
+    oracle_outcome(base.scenario)  # solved once here, so a failure shows before any training
     jobs = plan(base, algos, seeds, out)
     if ray_address:
-        run_ray(jobs, ray_address, oracle_hit)
+        run_ray(jobs, ray_address)
     else:
-        run_local(jobs, workers, oracle_hit, show_progress)
+        run_local(jobs, workers, show_progress)
     return summarise(out, algos, seeds, base.steps, time.perf_counter() - started)

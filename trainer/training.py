@@ -261,13 +261,12 @@ class Trainer:
 
 
 def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progress: bool = True,
-              evaluate: bool = True, oracle_hit: str | None = None) -> dict[str, Any]:
+              evaluate: bool = True) -> dict[str, Any]:
     """Train one run and, unless interrupted, write its greedy evaluation."""
     from trainer.evaluation import evaluate_run
 
     trainer = Trainer(config, out, resume=resume, show_progress=show_progress)
     result = trainer.train()
     if evaluate and result["status"] == "finished":
-        result["evaluation"] = evaluate_run(Path(out), episodes=config.eval_episodes,
-                                            noise=True, oracle_hit=oracle_hit)
+        result["evaluation"] = evaluate_run(Path(out), episodes=config.eval_episodes, noise=True)
     return result

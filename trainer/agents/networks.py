@@ -4,25 +4,36 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 N_ACTIONS = 3
 
 
 class MLPQNetwork(nn.Module):
-    """Flattened object table -> hidden ReLU layers -> 3 Q-values."""
+    """Flattened object table -> hidden ReLU layers -> 3 Q-values.
+
+    The forward pass calls the linear kernels directly instead of going through one module call
+    per layer: at these sizes the per-call Python overhead is a large share of a training step.
+    """
 
     def __init__(self, obs_shape: tuple[int, ...], hidden: tuple[int, ...]) -> None:
         super().__init__()
-        layers: list[nn.Module] = [nn.Flatten()]
         width = int(torch.tensor(obs_shape).prod())
-        for size in hidden:
-            layers += [nn.Linear(width, size), nn.ReLU()]
+        layers = []
+        for size in (*hidden, N_ACTIONS):
+            layers.append(nn.Linear(width, size))
             width = size
-        layers.append(nn.Linear(width, N_ACTIONS))
-        self.net = nn.Sequential(*layers)
+        self.layers = nn.ModuleList(layers)
+        self._params = [(layer.weight, layer.bias) for layer in layers]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
+        x = obs.reshape(obs.shape[0], -1)
+        last = len(self._params) - 1
+        for i, (weight, bias) in enumerate(self._params):
+            x = F.linear(x, weight, bias)
+            if i < last:
+                x = torch.relu(x)
+        return x
 
 
 class SeparableConv(nn.Module):
