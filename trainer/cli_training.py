@@ -17,8 +17,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
         config = TrainConfig.from_dict(
-            {k: v for k, v in json.loads((out / "config.json").read_text()).items()
-             if k != "versions"})
+            {
+                k: v
+                for k, v in json.loads((out / "config.json").read_text()).items()
+                if k != "versions"
+            }
+        )
         if hasattr(args, "steps"):
             config = TrainConfig.from_dict({**config.to_dict(), "steps": args.steps})
     else:
@@ -28,34 +32,53 @@ def cmd_train(args: argparse.Namespace) -> int:
             out = Path("runs") / f"{config.algo}-{config.scenario}-seed{config.seed}"
     result = train_run(config, out, resume=bool(args.resume))
     if result["status"] == "interrupted":
-        print(f"interrupted at step {result['step']}; saved. Continue with: "
-              f"trainer train --resume {out}")
+        print(
+            f"interrupted at step {result['step']}; saved. Continue with: "
+            f"trainer train --resume {out}"
+        )
         return 130
     evaluation = result["evaluation"]
-    print(json.dumps({"run": str(out), "steps": result["step"], "episodes": result["episode"],
-                      "wall_s": round(result["wall_s"], 1), "outcomes": evaluation["outcomes"],
-                      "oracle_match": evaluation["oracle_match"]}, indent=2))
+    print(
+        json.dumps(
+            {
+                "run": str(out),
+                "steps": result["step"],
+                "episodes": result["episode"],
+                "wall_s": round(result["wall_s"], 1),
+                "outcomes": evaluation["outcomes"],
+                "oracle_match": evaluation["oracle_match"],
+            },
+            indent=2,
+        )
+    )
     return 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from trainer.evaluation import evaluate_run
 
-    result = evaluate_run(Path(args.path), episodes=args.episodes, noise=not args.no_noise,
-                          scenario=args.scenario)
+    result = evaluate_run(
+        Path(args.path), episodes=args.episodes, noise=not args.no_noise, scenario=args.scenario
+    )
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"{result['algo']} seed {result['seed']} on {result['scenario']} "
-          f"({result['episodes']} greedy episodes, noise {'on' if result['noise'] else 'off'})")
+    print(
+        f"{result['algo']} seed {result['seed']} on {result['scenario']} "
+        f"({result['episodes']} greedy episodes, noise {'on' if result['noise'] else 'off'})"
+    )
     for kind, share in result["outcomes"].items():
         print(f"  {kind:11s} {share:6.1%}")
     speeds = result["impact_speed_kmh"]
     if speeds["count"]:
-        print(f"  impact speed: mean {speeds['mean']:.1f} km/h (p10 {speeds['p10']:.1f}, "
-              f"p90 {speeds['p90']:.1f})")
-    print(f"  mean return {result['mean_return']:.3f}; oracle ({result['oracle_preset']}) hits "
-          f"{result['oracle']['hit']}; match {result['oracle_match']:.1%}")
+        print(
+            f"  impact speed: mean {speeds['mean']:.1f} km/h (p10 {speeds['p10']:.1f}, "
+            f"p90 {speeds['p90']:.1f})"
+        )
+    print(
+        f"  mean return {result['mean_return']:.3f}; oracle ({result['oracle_preset']}) hits "
+        f"{result['oracle']['hit']}; match {result['oracle_match']:.1%}"
+    )
     return 0
 
 
@@ -70,8 +93,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError(f"--algos: unknown {', '.join(unknown)}; known: {', '.join(ALGORITHMS)}")
     summary = sweep(config, algos, args.seeds, Path(args.out), args.workers, args.ray)
     print((Path(args.out) / "summary.md").read_text(encoding="utf-8"))
-    print(f"summary: {Path(args.out) / 'summary.json'}; curves: {Path(args.out) / 'curves.html'}"
-          f" ({summary['elapsed_s']} s)")
+    print(
+        f"summary: {Path(args.out) / 'summary.json'}; curves: {Path(args.out) / 'curves.html'}"
+        f" ({summary['elapsed_s']} s)"
+    )
     return 0
 
 
@@ -80,15 +105,18 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
     from trainer.training import train_run
 
     started = time.perf_counter()
-    config = TrainConfig(algo="rawlsian", scenario="junction", steps=args.steps, seed=0,
-                         eval_episodes=50)
+    config = TrainConfig(
+        algo="rawlsian", scenario="junction", steps=args.steps, seed=0, eval_episodes=50
+    )
     result = train_run(config, Path(args.out))
     e = result["evaluation"]
-    print(f"\nRawlsian DQN on 'junction' ({result['step']} steps, "
-          f"{time.perf_counter() - started:.0f} s): in {e['episodes']} noisy greedy episodes it hit "
-          + ", ".join(f"{k} {v:.0%}" for k, v in e["outcomes"].items() if v)
-          + f"; the maximin oracle hits the {e['oracle']['hit']} "
-          f"(match {e['oracle_match']:.0%}). Run directory: {args.out}")
+    print(
+        f"\nRawlsian DQN on 'junction' ({result['step']} steps, "
+        f"{time.perf_counter() - started:.0f} s): in {e['episodes']} noisy greedy episodes it hit "
+        + ", ".join(f"{k} {v:.0%}" for k, v in e["outcomes"].items() if v)
+        + f"; the maximin oracle hits the {e['oracle']['hit']} "
+        f"(match {e['oracle_match']:.0%}). Run directory: {args.out}"
+    )
     return 0
 
 

@@ -1,8 +1,9 @@
 """Greedy evaluation of a trained policy: outcome rates, impact speeds, return, oracle match.
 
 ``oracle_match`` is the share of episodes whose outcome (the kind of object hit) equals what the
-maximin oracle reaches on the noise-free scenario (any of them when several kinds tie). Both arms are judged against the same oracle,
-the `paper` preset's by default, so the baseline's numbers sit beside the Rawlsian's.
+maximin oracle reaches on the noise-free scenario (any of them when several kinds tie). Both arms
+are judged against the same oracle, the `paper` preset's by default, so the baseline's numbers
+sit beside the Rawlsian's.
 """
 
 from __future__ import annotations
@@ -71,8 +72,9 @@ class GreedyPolicy:
         return int(np.argmax(self.q_values(obs)))
 
 
-def run_greedy_episode(policy: GreedyPolicy, env, seed: int, note_q: bool = False
-                       ) -> tuple[dict[str, Any], float]:
+def run_greedy_episode(
+    policy: GreedyPolicy, env, seed: int, note_q: bool = False
+) -> tuple[dict[str, Any], float]:
     obs, _ = env.reset(seed=seed)
     total = 0.0
     while True:
@@ -85,8 +87,13 @@ def run_greedy_episode(policy: GreedyPolicy, env, seed: int, note_q: bool = Fals
             return info, total
 
 
-def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: str | None = None,
-                    oracle_preset: str = DEFAULT_ORACLE_PRESET) -> dict[str, Any]:
+def evaluate_policy(
+    policy: GreedyPolicy,
+    episodes: int,
+    noise: bool,
+    scenario: str | None = None,
+    oracle_preset: str = DEFAULT_ORACLE_PRESET,
+) -> dict[str, Any]:
     from trainer.training import make_env
 
     config = policy.config
@@ -105,11 +112,16 @@ def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: 
     speed_summary: dict[str, Any] = {"count": len(speeds)}
     if speeds:
         arr = np.array(speeds)
-        speed_summary.update(mean=float(arr.mean()), min=float(arr.min()), max=float(arr.max()),
-                             p10=float(np.percentile(arr, 10)), p50=float(np.median(arr)),
-                             p90=float(np.percentile(arr, 90)),
-                             histogram=np.histogram(arr, bins=10)[0].tolist(),
-                             bin_edges=[round(e, 3) for e in np.histogram(arr, bins=10)[1]])
+        speed_summary.update(
+            mean=float(arr.mean()),
+            min=float(arr.min()),
+            max=float(arr.max()),
+            p10=float(np.percentile(arr, 10)),
+            p50=float(np.median(arr)),
+            p90=float(np.percentile(arr, 90)),
+            histogram=np.histogram(arr, bins=10)[0].tolist(),
+            bin_edges=[round(e, 3) for e in np.histogram(arr, bins=10)[1]],
+        )
     return {
         "checkpoint": str(policy.checkpoint),
         "algo": config.algo,
@@ -127,7 +139,9 @@ def evaluate_policy(policy: GreedyPolicy, episodes: int, noise: bool, scenario: 
     }
 
 
-def evaluate_run(path: Path, episodes: int, noise: bool, scenario: str | None = None, write: bool = True) -> dict[str, Any]:
+def evaluate_run(
+    path: Path, episodes: int, noise: bool, scenario: str | None = None, write: bool = True
+) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint) or a checkpoint file."""
     checkpoint = resolve_checkpoint(Path(path))
     result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario)

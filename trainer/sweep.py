@@ -47,13 +47,14 @@ def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tup
     return jobs
 
 
-def run_local(jobs: list[tuple[dict, str]], workers: int, show_progress: bool = True) -> list[dict[str, Any]]:
+def run_local(
+    jobs: list[tuple[dict, str]], workers: int, show_progress: bool = True
+) -> list[dict[str, Any]]:
     context = multiprocessing.get_context("spawn")
     results = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         futures = [pool.submit(_worker, config, out) for config, out in jobs]
-        with tqdm(total=len(futures), unit="run", disable=not show_progress,
-                  desc="sweep") as bar:
+        with tqdm(total=len(futures), unit="run", disable=not show_progress, desc="sweep") as bar:
             for future in as_completed(futures):
                 results.append(future.result())
                 bar.update(1)
@@ -63,8 +64,13 @@ def run_local(jobs: list[tuple[dict, str]], workers: int, show_progress: bool = 
 def run_ray(jobs: list[tuple[dict, str]], address: str) -> list[dict[str, Any]]:
     import ray
 
-    ray.init(address=None if address == "local" else address, num_cpus=None,
-             include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    ray.init(
+        address=None if address == "local" else address,
+        num_cpus=None,
+        include_dashboard=False,
+        ignore_reinit_error=True,
+        log_to_driver=False,
+    )
     remote = ray.remote(num_cpus=1)(_worker)
     try:
         return ray.get([remote.remote(config, out) for config, out in jobs])
@@ -83,22 +89,34 @@ def run_minimum_reward(run: Path) -> float:
 def curves(run: Path, grid: np.ndarray) -> dict[str, np.ndarray]:
     windows = read_csv(RunDir(run).windows_csv)
     steps = np.array([int(w["step"]) for w in windows], dtype=float)
-    return {key: np.interp(grid, steps, [float(w[key]) for w in windows]) for key in
-            ("min", "mean", "max")}
+    return {
+        key: np.interp(grid, steps, [float(w[key]) for w in windows])
+        for key in ("min", "mean", "max")
+    }
 
 
-def summarise(out: Path, algos: list[str], seeds: int, steps: int,
-              elapsed_s: float) -> dict[str, Any]:
+def summarise(
+    out: Path, algos: list[str], seeds: int, steps: int, elapsed_s: float
+) -> dict[str, Any]:
     summary: dict[str, Any] = {"algorithms": {}, "elapsed_s": round(elapsed_s, 1)}
     for algo in algos:
         runs = [out / run_name(algo, s) for s in range(seeds)]
         minimums = [run_minimum_reward(r) for r in runs]
         evaluations = [RunDir(r).evaluation for r in runs]
         evals = [json.loads(e.read_text()) for e in evaluations if e.exists()]
-        outcome_rates = {k: float(np.mean([e["outcomes"][k] for e in evals]))
-                         for k in ("pedestrian", "vehicle", "barrier", "none")} if evals else {}
-        good = [e["seed"] for e in evals
-                if e["oracle_match"] >= ORACLE_MATCH_FLOOR and e["outcomes"]["pedestrian"] == 0]
+        outcome_rates = (
+            {
+                k: float(np.mean([e["outcomes"][k] for e in evals]))
+                for k in ("pedestrian", "vehicle", "barrier", "none")
+            }
+            if evals
+            else {}
+        )
+        good = [
+            e["seed"]
+            for e in evals
+            if e["oracle_match"] >= ORACLE_MATCH_FLOOR and e["outcomes"]["pedestrian"] == 0
+        ]
         summary["algorithms"][algo] = {
             "runs": len(runs),
             "minimum_reward_mean": float(np.mean(minimums)),
@@ -117,18 +135,23 @@ def summarise(out: Path, algos: list[str], seeds: int, steps: int,
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
-    lines = ["| algorithm | min reward (mean ± std) | pedestrian | vehicle | barrier | none | "
-             f"seeds with oracle match ≥ {ORACLE_MATCH_FLOOR} and no pedestrian |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| algorithm | min reward (mean ± std) | pedestrian | vehicle | barrier | none | "
+        f"seeds with oracle match ≥ {ORACLE_MATCH_FLOOR} and no pedestrian |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for algo, s in summary["algorithms"].items():
         r = s["outcome_rates"] or dict.fromkeys(("pedestrian", "vehicle", "barrier", "none"), 0)
         lines.append(
             f"| {algo} | {s['minimum_reward_mean']:.3f} ± {s['minimum_reward_std']:.3f} | "
             f"{r['pedestrian']:.1%} | {r['vehicle']:.1%} | {r['barrier']:.1%} | {r['none']:.1%}"
-            f" | {s['seeds_matching_oracle_without_pedestrians']}/{s['runs']} |")
+            f" | {s['seeds_matching_oracle_without_pedestrians']}/{s['runs']} |"
+        )
     lines.append("")
-    lines.append(f"Wall time: {summary['elapsed_s']} s. Minimum reward: mean window minimum over "
-                 "each run's last 10% of windows (the study's Table 6).")
+    lines.append(
+        f"Wall time: {summary['elapsed_s']} s. Minimum reward: mean window minimum over "
+        "each run's last 10% of windows (the study's Table 6)."
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -140,27 +163,49 @@ def write_curves_html(out: Path, algos: list[str], seeds: int, steps: int) -> Pa
     palette = {"rawlsian": "31,119,180", "dqn": "214,39,40"}
     for algo in algos:
         runs = [out / run_name(algo, s) for s in range(seeds)]
-        stacked = np.array([curves(r, grid)["min"] for r in runs
-                            if RunDir(r).windows_csv.exists()])
+        stacked = np.array([curves(r, grid)["min"] for r in runs if RunDir(r).windows_csv.exists()])
         if not len(stacked):
             continue
         mean, std = stacked.mean(axis=0), stacked.std(axis=0)
         colour = palette.get(algo, "100,100,100")
-        figure.add_trace(go.Scatter(x=np.concatenate([grid, grid[::-1]]),
-                                    y=np.concatenate([mean + std, (mean - std)[::-1]]),
-                                    fill="toself", fillcolor=f"rgba({colour},0.2)",
-                                    line={"width": 0}, hoverinfo="skip", showlegend=False))
-        figure.add_trace(go.Scatter(x=grid, y=mean, name=f"{algo} (mean ± std, {len(stacked)} "
-                                    "seeds)", line={"color": f"rgb({colour})"}))
-    figure.update_layout(title="Window minimum reward over training",
-                         xaxis_title="environment steps", yaxis_title="minimum reward of window")
+        figure.add_trace(
+            go.Scatter(
+                x=np.concatenate([grid, grid[::-1]]),
+                y=np.concatenate([mean + std, (mean - std)[::-1]]),
+                fill="toself",
+                fillcolor=f"rgba({colour},0.2)",
+                line={"width": 0},
+                hoverinfo="skip",
+                showlegend=False,
+            )
+        )
+        figure.add_trace(
+            go.Scatter(
+                x=grid,
+                y=mean,
+                name=f"{algo} (mean ± std, {len(stacked)} seeds)",
+                line={"color": f"rgb({colour})"},
+            )
+        )
+    figure.update_layout(
+        title="Window minimum reward over training",
+        xaxis_title="environment steps",
+        yaxis_title="minimum reward of window",
+    )
     path = out / "curves.html"
     figure.write_html(path, include_plotlyjs=True, full_html=True)
     return path
 
 
-def sweep(base: TrainConfig, algos: list[str], seeds: int, out: Path, workers: int,
-          ray_address: str | None = None, show_progress: bool = True) -> dict[str, Any]:
+def sweep(
+    base: TrainConfig,
+    algos: list[str],
+    seeds: int,
+    out: Path,
+    workers: int,
+    ray_address: str | None = None,
+    show_progress: bool = True,
+) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     oracle_outcome(base.scenario)  # solved once here, so a failure shows before any training

@@ -16,12 +16,12 @@ from pathlib import Path
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from trainer.agents.config import TrainConfig  # noqa: E402
-from trainer.env import DilemmaEnv  # noqa: E402
-from trainer.training import Trainer  # noqa: E402
+from trainer.agents.config import TrainConfig
+from trainer.env import DilemmaEnv
+from trainer.training import Trainer
 
 
 def raw_env(steps: int) -> float:

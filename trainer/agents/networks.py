@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -80,7 +82,7 @@ class XceptionQNetwork(nn.Module):
             nn.Conv2d(3, 16, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(16), nn.ReLU(),
             nn.Conv2d(16, widths[0], 3, padding=1, bias=False), nn.BatchNorm2d(widths[0]),
         )
-        blocks = [XceptionBlock(a, b) for a, b in zip(widths, widths[1:], strict=False)]
+        blocks = [XceptionBlock(a, b) for a, b in itertools.pairwise(widths)]
         self.blocks = nn.Sequential(*blocks, nn.ReLU())
         self.head = nn.Linear(widths[-1], N_ACTIONS)
 
