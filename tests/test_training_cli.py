@@ -140,3 +140,12 @@ def test_bad_option_is_a_clear_error():
     result = subprocess.run([TRAINER, "train", "--batch-size", "0", "--out", "/tmp/never"],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "batch_size: must be positive" in result.stderr
+
+
+def test_sweep_on_a_local_ray_cluster(tmp_path):
+    out = tmp_path / "ray-sweep"
+    trainer("sweep", "--algos", "rawlsian,dqn", "--seeds", "1", "--ray", "local",
+            "--out", str(out), *TINY)
+    summary = json.loads((out / "summary.json").read_text())
+    assert {a: s["runs"] for a, s in summary["algorithms"].items()} == {"rawlsian": 1, "dqn": 1}
+    assert (out / "dqn-seed0" / "evaluation.json").exists()
