@@ -84,7 +84,6 @@ class TrainConfig:
     eval_episodes: int = field(default=100, metadata={"help": "greedy episodes at the end"})
     image_size: tuple[int, int] | None = field(default=None, metadata={
         "help": "rgb frame WIDTH HEIGHT (default: the simulator's 128 64)"})
-    tensorboard: bool = field(default=False, metadata={"help": "also write TensorBoard logs"})
 
     @property
     def reward_preset(self) -> str:
