@@ -1,0 +1,51 @@
+"""Dependencies shared by the routes: the database session, settings, the current respondent."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request
+from sqlalchemy.orm import Session
+
+from backend.cookies import RESPONDENT_COOKIE, verify
+from backend.models import Respondent
+from backend.settings import Settings
+from backend.survey import Item
+
+
+def get_session(request: Request) -> Iterator[Session]:
+    with request.app.state.sessions() as session:
+        yield session
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_items(request: Request) -> dict[str, Item]:
+    return request.app.state.items
+
+
+SessionDep = Annotated[Session, Depends(get_session)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+ItemsDep = Annotated[dict[str, Item], Depends(get_items)]
+
+
+def optional_respondent(request: Request, session: SessionDep,
+                        settings: SettingsDep) -> Respondent | None:
+    respondent_id = verify(request.cookies.get(RESPONDENT_COOKIE), settings.secret_key)
+    if respondent_id is None:
+        return None
+    return session.get(Respondent, respondent_id)
+
+
+def current_respondent(respondent: Annotated[Respondent | None, Depends(optional_respondent)]
+                       ) -> Respondent:
+    if respondent is None:
+        raise HTTPException(401, "session: no survey session; start one with POST /api/session")
+    return respondent
+
+
+RespondentDep = Annotated[Respondent, Depends(current_respondent)]
+OptionalRespondentDep = Annotated[Respondent | None, Depends(optional_respondent)]

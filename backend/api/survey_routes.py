@@ -1,0 +1,127 @@
+"""The questionnaire's JSON API: session (consent), tier 1, next dilemma, answers, results."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response, status
+
+from backend import survey
+from backend.api.deps import ItemsDep, OptionalRespondentDep, RespondentDep, SessionDep, SettingsDep
+from backend.cookies import RESPONDENT_COOKIE, sign
+from backend.models import Respondent
+from backend.schemas import (
+    AnswerIn,
+    AnswerOut,
+    ItemOut,
+    LocaleIn,
+    NextOut,
+    OptionOut,
+    OptionShare,
+    ResultsOut,
+    ScenarioResult,
+    SessionOut,
+    SessionStart,
+    Tier1,
+)
+
+router = APIRouter(prefix="/api", tags=["survey"])
+
+
+def _session_out(session, respondent: Respondent) -> SessionOut:
+    return SessionOut(stage=survey.stage(respondent), locale=respondent.locale,
+                      answered=len(survey.answered_ids(session, respondent)),
+                      total=len(respondent.item_order))
+
+
+@router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
+             responses={409: {"description": "this browser already completed the survey"}})
+def start_session(body: SessionStart, response: Response, session: SessionDep,
+                  settings: SettingsDep, items: ItemsDep,
+                  existing: OptionalRespondentDep) -> SessionOut:
+    """Consent and start, or resume the session this browser already has."""
+    if existing is not None:
+        if existing.completed_at is not None:
+            raise survey.SurveyError(409, "session: this browser has already completed the "
+                                          "survey")
+        response.status_code = status.HTTP_200_OK
+        return _session_out(session, existing)
+    respondent = survey.start(session, items, body.locale, body.participant_id)
+    response.set_cookie(RESPONDENT_COOKIE, sign(respondent.id, settings.secret_key),
+                        max_age=settings.cookie_max_age_days * 86_400, httponly=True,
+                        samesite="lax", secure=settings.https, path="/")
+    return _session_out(session, respondent)
+
+
+@router.get("/session", response_model=SessionOut)
+def get_session_state(session: SessionDep, respondent: RespondentDep) -> SessionOut:
+    return _session_out(session, respondent)
+
+
+@router.post("/locale", response_model=SessionOut)
+def set_locale(body: LocaleIn, session: SessionDep, respondent: RespondentDep) -> SessionOut:
+    respondent.locale = body.locale
+    session.commit()
+    return _session_out(session, respondent)
+
+
+@router.post("/tier1", response_model=SessionOut)
+def submit_tier1(body: Tier1, session: SessionDep, respondent: RespondentDep) -> SessionOut:
+    survey.set_tier1(session, respondent, body.model_dump())
+    return _session_out(session, respondent)
+
+
+@router.get("/next", response_model=NextOut)
+def next_dilemma(session: SessionDep, respondent: RespondentDep, items: ItemsDep) -> NextOut:
+    """The current dilemma, its options in this respondent's stored order."""
+    total = len(respondent.item_order)
+    item_id = survey.next_item_id(session, respondent)
+    if item_id is None:
+        return NextOut(done=True, position=total, total=total, item=None)
+    item = items[item_id]
+    lang = respondent.locale
+    by_id = {o.id: o for o in item.options}
+    options = [OptionOut(id=i, label=getattr(by_id[i].label, lang))
+               for i in respondent.option_orders[item_id] if i in by_id]
+    picture = None if item.attention_check else f"/pictures/{item_id}.png"
+    return NextOut(done=False, position=respondent.item_order.index(item_id) + 1, total=total,
+                   item=ItemOut(scenario_id=item_id, title=getattr(item.title, lang),
+                                description=getattr(item.description, lang),
+                                picture_url=picture, options=options,
+                                attention_check=item.attention_check))
+
+
+@router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED)
+def submit_answer(body: AnswerIn, response: Response, session: SessionDep,
+                  respondent: RespondentDep, items: ItemsDep) -> AnswerOut:
+    """Store an answer; sending the same answer again stores nothing new (200)."""
+    answer, duplicate = survey.record_answer(session, respondent, items, body.scenario_id,
+                                             body.option_id, body.time_to_answer_ms)
+    if duplicate:
+        response.status_code = status.HTTP_200_OK
+    return AnswerOut(scenario_id=answer.scenario_id, option_id=answer.option_id,
+                     position=answer.position, duplicate=duplicate,
+                     done=respondent.completed_at is not None)
+
+
+@router.get("/results", response_model=ResultsOut)
+def results(session: SessionDep, respondent: RespondentDep, items: ItemsDep,
+            settings: SettingsDep) -> ResultsOut:
+    """This respondent's answers beside everyone's so far (only counts, never others' rows)."""
+    lang = respondent.locale
+    mine = {a.scenario_id: a.option_id for a in respondent.answers}
+    counts = survey.option_counts(session)
+    out = []
+    for item_id, item in items.items():
+        if item.attention_check:
+            continue
+        scenario_counts = counts.get(item_id, {})
+        total = sum(scenario_counts.values())
+        labels = {o.id: getattr(o.label, lang) for o in item.options}
+        out.append(ScenarioResult(
+            scenario_id=item_id, title=getattr(item.title, lang), your_option=mine.get(item_id),
+            your_label=labels.get(mine.get(item_id, ""), None),
+            everyone=[OptionShare(option_id=o.id, label=labels[o.id],
+                                  count=scenario_counts.get(o.id, 0),
+                                  share=scenario_counts.get(o.id, 0) / total if total else 0.0)
+                      for o in item.options],
+            respondents=total))
+    return ResultsOut(results=out, completion_redirect_url=settings.completion_redirect_url)

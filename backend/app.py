@@ -1,0 +1,90 @@
+"""The FastAPI application: survey API, health, the questionnaire's static pages, pictures."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from backend.api import health, survey_routes
+from backend.db import make_engine, session_factory
+from backend.limits import BodySizeLimit
+from backend.migrate import upgrade_to_head
+from backend.settings import Settings, get_settings
+from backend.survey import SurveyError, survey_items
+from trainer.catalog import default_catalog
+
+FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
+log = logging.getLogger("backend")
+
+
+def _field_message(errors: list[dict]) -> str:
+    parts = []
+    for error in errors:
+        loc = [str(p) for p in error.get("loc", ()) if p not in ("body", "query", "path")]
+        parts.append(f"{'.'.join(loc) or 'body'}: {error.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+def ensure_pictures(settings: Settings) -> None:
+    """Render the survey's picture of every scenario that has none yet."""
+    from trainer.pictures import write_scene_pictures
+
+    missing = [s for s in default_catalog()
+               if not (settings.pictures_dir / f"{s}.png").exists()]
+    if missing:
+        write_scene_pictures(missing, settings.pictures_dir)
+
+
+def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAPI:
+    settings = settings or get_settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    engine = make_engine(settings.resolved_database_url)
+    if migrate:
+        upgrade_to_head(engine)
+    ensure_pictures(settings)
+
+    app = FastAPI(title="Dilemma Lab", version="0.1.0",
+                  description="The two-tier dilemma questionnaire and its data.")
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.sessions = session_factory(engine)
+    app.state.items = survey_items(default_catalog())
+    app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
+
+    @app.exception_handler(SurveyError)
+    async def _survey_error(_: Request, exc: SurveyError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message}, status_code=exc.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", "")} for e in exc.errors()]
+        return JSONResponse({"detail": _field_message(errors), "errors": errors},
+                            status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        detail = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
+        return JSONResponse({"detail": detail}, status_code=exc.status_code,
+                            headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(_: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error")
+        return JSONResponse({"detail": "internal error"}, status_code=500)
+
+    app.include_router(health.router)
+    app.include_router(survey_routes.router)
+    app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
+    app.mount("/pictures", StaticFiles(directory=settings.pictures_dir), name="pictures")
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "index.html", media_type="text/html")
+
+    return app

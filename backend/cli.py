@@ -1,0 +1,83 @@
+"""The ``backend`` command line: serve, migrate, researcher add."""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import os
+import sys
+from collections.abc import Sequence
+
+from backend.settings import ConfigurationError, Settings
+
+
+def cmd_migrate(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.db import make_engine
+    from backend.migrate import upgrade_to_head
+
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    revision = upgrade_to_head(make_engine(settings.resolved_database_url))
+    print(f"database at revision {revision}")
+    return 0
+
+
+def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
+    import uvicorn
+
+    cmd_migrate(settings, args)  # once, before any worker starts
+    host = args.host or settings.host
+    port = args.port or settings.port
+    workers = args.workers or settings.workers
+    print(f"serving on http://{host}:{port} with {workers} worker(s)", flush=True)
+    uvicorn.run("backend.main:app_factory", factory=True, host=host, port=port,
+                workers=workers, log_level="info", proxy_headers=False)
+    return 0
+
+
+def cmd_researcher_add(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.researchers import add_researcher
+
+    password = os.environ.get("RESEARCHER_PASSWORD") or getpass.getpass("password: ")
+    add_researcher(settings, args.email, password)
+    print(f"researcher {args.email} added")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="backend", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("serve", help="migrate, then serve with uvicorn")
+    p.add_argument("--host")
+    p.add_argument("--port", type=int)
+    p.add_argument("--workers", type=int)
+    p.set_defaults(func=cmd_serve)
+    p = sub.add_parser("migrate", help="migrate the database to the newest revision")
+    p.set_defaults(func=cmd_migrate)
+    p = sub.add_parser("researcher", help="researcher accounts")
+    rsub = p.add_subparsers(dest="researcher_command", required=True)
+    r = rsub.add_parser("add", help="add a researcher (password from RESEARCHER_PASSWORD or a "
+                                    "prompt)")
+    r.add_argument("email")
+    r.set_defaults(func=cmd_researcher_add)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        settings = Settings()
+    except (ConfigurationError, ValueError) as exc:
+        message = str(exc)
+        if "SECRET_KEY" in message:
+            message = next(line for line in message.splitlines() if "SECRET_KEY" in line)
+        print(f"backend: refusing to start: {message.strip()}", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(settings, args) or 0)
+    except ValueError as exc:
+        print(f"backend: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,66 @@
+"""The survey's tables (SQLAlchemy 2). Respondents are anonymous: a random id, no IP address."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+from sqlalchemy import JSON, Boolean, DateTime, ForeignKey, Integer, String, UniqueConstraint
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Respondent(Base):
+    __tablename__ = "respondents"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    consent_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    locale: Mapped[str] = mapped_column(String(8))
+    participant_id: Mapped[str | None] = mapped_column(String(64), index=True)
+    gender: Mapped[str | None] = mapped_column(String(16))
+    driving_licence: Mapped[bool | None] = mapped_column(Boolean)
+    would_own: Mapped[str | None] = mapped_column(String(16))
+    age_band: Mapped[str | None] = mapped_column(String(16))
+    country: Mapped[str | None] = mapped_column(String(2))
+    tier1_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    item_order: Mapped[list[str]] = mapped_column(JSON)
+    option_orders: Mapped[dict[str, list[str]]] = mapped_column(JSON)
+    attention_passed: Mapped[bool | None] = mapped_column(Boolean)
+    completed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), index=True)
+
+    answers: Mapped[list[Answer]] = relationship(back_populates="respondent",
+                                                 order_by="Answer.position")
+
+
+class Answer(Base):
+    __tablename__ = "answers"
+    __table_args__ = (UniqueConstraint("respondent_id", "scenario_id",
+                                       name="uq_answer_respondent_scenario"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    respondent_id: Mapped[str] = mapped_column(ForeignKey("respondents.id", ondelete="CASCADE"),
+                                               index=True)
+    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
+    option_id: Mapped[str] = mapped_column(String(64))
+    outcome: Mapped[str] = mapped_column(String(16))
+    position: Mapped[int] = mapped_column(Integer)
+    time_to_answer_ms: Mapped[int] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    respondent: Mapped[Respondent] = relationship(back_populates="answers")
+
+
+class Researcher(Base):
+    __tablename__ = "researchers"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    email: Mapped[str] = mapped_column(String(254), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)

@@ -1,0 +1,107 @@
+"""Request and response models of the survey API; every field validated, unknown fields refused."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+Locale = Literal["en", "zh"]
+Gender = Literal["female", "male", "other", "prefer-not-to-say"]
+WouldOwn = Literal["yes", "no", "unsure"]
+AgeBand = Literal["18-24", "25-34", "35-44", "45-54", "55-64", "65+"]
+MAX_ANSWER_MS = 3_600_000
+
+
+class _Request(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class SessionStart(_Request):
+    consent: bool = Field(description="The respondent agreed to take part")
+    locale: Locale = "en"
+    participant_id: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_-]{1,64}$",
+                                       description="A recruiting panel's id (e.g. ?pid=)")
+
+    @field_validator("consent")
+    @classmethod
+    def _must_consent(cls, value: bool) -> bool:
+        if not value:
+            raise ValueError("must be true: the survey starts only with consent")
+        return value
+
+
+class Tier1(_Request):
+    gender: Gender
+    driving_licence: bool
+    would_own: WouldOwn
+    age_band: AgeBand | None = None
+    country: str | None = Field(default=None, pattern=r"^[A-Z]{2}$",
+                                description="ISO 3166-1 alpha-2 code")
+
+
+class AnswerIn(_Request):
+    scenario_id: str = Field(min_length=1, max_length=64)
+    option_id: str = Field(min_length=1, max_length=64)
+    time_to_answer_ms: int = Field(ge=0, le=MAX_ANSWER_MS)
+
+
+class LocaleIn(_Request):
+    locale: Locale
+
+
+class OptionOut(BaseModel):
+    id: str
+    label: str
+
+
+class ItemOut(BaseModel):
+    scenario_id: str
+    title: str
+    description: str
+    picture_url: str | None
+    options: list[OptionOut]
+    attention_check: bool
+
+
+class SessionOut(BaseModel):
+    stage: Literal["tier1", "dilemmas", "done"]
+    locale: Locale
+    answered: int
+    total: int
+
+
+class NextOut(BaseModel):
+    done: bool
+    position: int
+    total: int
+    item: ItemOut | None
+
+
+class AnswerOut(BaseModel):
+    scenario_id: str
+    option_id: str
+    position: int
+    duplicate: bool
+    done: bool
+
+
+class OptionShare(BaseModel):
+    option_id: str
+    label: str
+    count: int
+    share: float
+
+
+class ScenarioResult(BaseModel):
+    scenario_id: str
+    title: str
+    your_option: str | None
+    your_label: str | None
+    everyone: list[OptionShare]
+    respondents: int
+
+
+class ResultsOut(BaseModel):
+    results: list[ScenarioResult]
+    completion_redirect_url: str | None
