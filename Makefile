@@ -6,7 +6,7 @@ RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
 RUN_DIR ?= runs/quickstart
 
-.PHONY: run test lint bench clean
+.PHONY: run train test bench clean
 
 $(RUN_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ $(TEST_STAMP): pyproject.toml
 	touch $@ $(RUN_STAMP)
 
 run: $(RUN_STAMP)
+	$(BIN)/backend serve
+
+train: $(RUN_STAMP)
 	$(BIN)/trainer quickstart --out $(RUN_DIR)
 
 test: $(TEST_STAMP)

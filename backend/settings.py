@@ -12,8 +12,8 @@ from typing import Literal
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-PLACEHOLDER_SECRETS = frozenset({"", "changeme", "change-me", "secret", "dev-secret-not-for-production"})
 DEVELOPMENT_SECRET = "dev-secret-not-for-production"
+PLACEHOLDER_SECRETS = frozenset({"", "changeme", "change-me", "secret", DEVELOPMENT_SECRET})
 
 
 class ConfigurationError(RuntimeError):

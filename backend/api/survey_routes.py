@@ -118,7 +118,7 @@ def results(session: SessionDep, respondent: RespondentDep, items: ItemsDep,
         labels = {o.id: getattr(o.label, lang) for o in item.options}
         out.append(ScenarioResult(
             scenario_id=item_id, title=getattr(item.title, lang), your_option=mine.get(item_id),
-            your_label=labels.get(mine.get(item_id, ""), None),
+            your_label=labels.get(mine.get(item_id, "")),
             everyone=[OptionShare(option_id=o.id, label=labels[o.id],
                                   count=scenario_counts.get(o.id, 0),
                                   share=scenario_counts.get(o.id, 0) / total if total else 0.0)

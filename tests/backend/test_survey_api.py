@@ -1,0 +1,182 @@
+"""The survey API on SQLite and PostgreSQL: the whole flow, bad input, idempotency, privacy."""
+
+from __future__ import annotations
+
+from fastapi.testclient import TestClient
+from sqlalchemy import func, select
+
+from backend.models import Answer, Respondent
+from tests.backend.helpers import TIER1, answer_current, complete, start
+from trainer.catalog import default_catalog
+
+
+def rows(app, model):
+    with app.state.sessions() as session:
+        return list(session.scalars(select(model)))
+
+
+def test_health(client):
+    assert client.get("/healthz").json() == {"status": "ok", "database": "ok"}
+
+
+def test_start_page_and_openapi(client):
+    page = client.get("/")
+    assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+    assert "/static/app.js" in page.text
+    schema = client.get("/openapi.json").json()
+    assert {"/api/session", "/api/tier1", "/api/next", "/api/answers",
+            "/api/results"} <= set(schema["paths"])
+
+
+def test_whole_flow_stores_every_answer_once(app, client):
+    answers = complete(client, participant_id="PROLIFIC_123", locale="zh")
+    n_items = len(default_catalog()) + 1
+    assert len(answers) == n_items
+    assert [a["item"]["scenario_id"] for a in answers].count("attention-check") == 1
+    assert client.get("/api/session").json()["stage"] == "done"
+    (respondent,) = rows(app, Respondent)
+    assert respondent.participant_id == "PROLIFIC_123" and respondent.locale == "zh"
+    assert respondent.gender == "female" and respondent.driving_licence is True
+    assert respondent.completed_at is not None
+    assert sorted(respondent.item_order) == sorted([*default_catalog(), "attention-check"])
+    stored = rows(app, Answer)
+    assert len(stored) == n_items
+    assert sorted(a.position for a in stored) == list(range(n_items))
+    assert all(a.time_to_answer_ms == 1500 for a in stored)
+    by_id = {a.scenario_id: a for a in stored}
+    junction_option = next(a["option"] for a in answers if a["item"]["scenario_id"] == "junction")
+    assert by_id["junction"].option_id == junction_option
+    assert by_id["junction"].outcome == default_catalog()["junction"].option(
+        junction_option).outcome
+
+
+def test_items_come_in_the_locale_with_a_picture(client):
+    start(client, locale="zh")
+    client.post("/api/tier1", json=TIER1)
+    data = client.get("/api/next").json()
+    assert data["position"] == 1 and data["total"] == 9
+    item = data["item"]
+    if not item["attention_check"]:
+        assert client.get(item["picture_url"]).headers["content-type"] == "image/png"
+        assert any("\u4e00" <= ch <= "\u9fff" for ch in item["title"])
+
+
+def test_order_is_random_per_respondent_and_stable_on_reload(app):
+    orders = set()
+    for _ in range(6):
+        client = TestClient(app)
+        start(client)
+        client.post("/api/tier1", json=TIER1)
+        first = client.get("/api/next").json()["item"]
+        again = client.get("/api/next").json()["item"]
+        assert first == again, "a reload shows the same dilemma with the same option order"
+        orders.add(first["scenario_id"])
+    assert len(orders) > 1
+
+
+def test_same_answer_twice_is_stored_once(app, client):
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    item = client.get("/api/next").json()["item"]
+    body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+            "time_to_answer_ms": 900}
+    assert client.post("/api/answers", json=body).status_code == 201
+    second = client.post("/api/answers", json=body)
+    assert second.status_code == 200 and second.json()["duplicate"] is True
+    other = {**body, "option_id": item["options"][1]["id"]}
+    changed = client.post("/api/answers", json=other)
+    assert changed.status_code == 409 and "already answered" in changed.json()["detail"]
+    assert len(rows(app, Answer)) == 1
+
+
+def test_bad_input_is_refused_with_the_field_named(client):
+    cases = [
+        ({"consent": False}, "consent"),
+        ({}, "consent"),
+        ({"consent": True, "locale": "fr"}, "locale"),
+        ({"consent": True, "participant_id": "x" * 65}, "participant_id"),
+        ({"consent": True, "participant_id": "<script>"}, "participant_id"),
+        ({"consent": True, "surprise": 1}, "surprise"),
+    ]
+    for body, field in cases:
+        response = client.post("/api/session", json=body)
+        assert response.status_code == 422, body
+        assert field in response.json()["detail"], response.json()
+    start(client)
+    for body, field in [
+        ({**TIER1, "gender": "robot"}, "gender"),
+        ({**TIER1, "country": "china"}, "country"),
+        ({**TIER1, "age_band": "12"}, "age_band"),
+        ({"gender": "male"}, "driving_licence"),
+    ]:
+        response = client.post("/api/tier1", json=body)
+        assert response.status_code == 422 and field in response.json()["detail"]
+    assert client.post("/api/tier1", json=TIER1).status_code == 200
+    item = client.get("/api/next").json()["item"]
+    for body, status, field in [
+        ({"scenario_id": "moon", "option_id": "x", "time_to_answer_ms": 5}, 422, "scenario_id"),
+        ({"scenario_id": item["scenario_id"], "option_id": "fly", "time_to_answer_ms": 5}, 422,
+         "option_id"),
+        ({"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+          "time_to_answer_ms": -1}, 422, "time_to_answer_ms"),
+        ({"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+          "time_to_answer_ms": 10**9}, 422, "time_to_answer_ms"),
+    ]:
+        response = client.post("/api/answers", json=body)
+        assert response.status_code == status and field in response.json()["detail"], body
+    later = next(s for s in [*default_catalog(), "attention-check"] if s != item["scenario_id"])
+    out_of_turn = client.post("/api/answers", json={
+        "scenario_id": later, "option_id": "straight", "time_to_answer_ms": 5})
+    assert out_of_turn.status_code in (409, 422)
+    oversized = client.post("/api/answers", content=b'{"a":"' + b"x" * 20_000 + b'"}',
+                            headers={"content-type": "application/json"})
+    assert oversized.status_code == 413 and "body" in oversized.json()["detail"]
+    not_json = client.post("/api/answers", content=b"{", headers={"content-type":
+                                                                   "application/json"})
+    assert not_json.status_code == 422 and not_json.json()["detail"]
+
+
+def test_no_session_and_forged_cookie_are_refused(app):
+    anonymous = TestClient(app)
+    assert anonymous.get("/api/next").status_code == 401
+    victim = TestClient(app)
+    start(victim)
+    victim_id = rows(app, Respondent)[0].id
+    forger = TestClient(app)
+    forger.cookies.set("dl_respondent", f"{victim_id}.{'0' * 64}")
+    assert forger.get("/api/session").status_code == 401
+
+
+def test_results_show_own_answers_and_everyones_counts_only(app):
+    first, second = TestClient(app), TestClient(app)
+    complete(first)
+    complete(second)
+    data = second.get("/api/results").json()
+    assert data["completion_redirect_url"] == "https://panel.example/complete?cc=ABC"
+    junction = next(r for r in data["results"] if r["scenario_id"] == "junction")
+    assert junction["respondents"] == 2 and junction["your_option"] is not None
+    assert sum(o["count"] for o in junction["everyone"]) == 2
+    assert "respondent_id" not in str(data)
+
+
+def test_finished_survey_cannot_be_retaken_from_the_same_browser(client):
+    complete(client)
+    again = client.post("/api/session", json={"consent": True})
+    assert again.status_code == 409 and "already completed" in again.json()["detail"]
+
+
+def test_attention_check_is_scored(app, client):
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    while not client.get("/api/next").json()["done"]:
+        answer_current(client, choose=lambda item: "swerve-left" if item["attention_check"]
+                       else item["options"][0]["id"])
+    (respondent,) = rows(app, Respondent)
+    assert respondent.attention_passed is False
+
+
+def test_answer_counts_are_aggregated_in_sql(app, client):
+    complete(client)
+    with app.state.sessions() as session:
+        total = session.scalar(select(func.count()).select_from(Answer))
+    assert total == len(default_catalog()) + 1
