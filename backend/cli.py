@@ -30,7 +30,7 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     workers = args.workers or settings.workers
     print(f"serving on http://{host}:{port} with {workers} worker(s)", flush=True)
     uvicorn.run("backend.main:app_factory", factory=True, host=host, port=port,
-                workers=workers, log_level="info", proxy_headers=False)
+                workers=workers, log_level="info", access_log=False, proxy_headers=False)
     return 0
 
 

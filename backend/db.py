@@ -1,5 +1,7 @@
 """Engine and sessions. SQLite gets WAL, foreign keys and a busy timeout so concurrent requests
-wait instead of failing; PostgreSQL gets a pre-ping so a dropped connection is replaced."""
+wait instead of failing. PostgreSQL connections are not pinged before use (a round trip on every
+request); a dropped connection fails its request with 503, is discarded by the pool, and the
+client's retry (answers are idempotent) gets a fresh one."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
+POOL_SIZE = 5
+POOL_OVERFLOW = 10
 
 
 def make_engine(url: str) -> Engine:
@@ -26,7 +30,7 @@ def make_engine(url: str) -> Engine:
             cursor.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_size=POOL_SIZE, max_overflow=POOL_OVERFLOW)
 
 
 def session_factory(engine: Engine) -> sessionmaker[Session]:

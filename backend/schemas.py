@@ -84,6 +84,7 @@ class AnswerOut(BaseModel):
     position: int
     duplicate: bool
     done: bool
+    next: NextOut
 
 
 class OptionShare(BaseModel):

@@ -74,9 +74,15 @@ def start(session: Session, items: dict[str, Item], locale: str,
     return respondent
 
 
+def answered(session: Session, respondent: Respondent) -> dict[str, str]:
+    """scenario -> chosen option for everything this respondent answered (one query)."""
+    rows = session.execute(select(Answer.scenario_id, Answer.option_id).where(
+        Answer.respondent_id == respondent.id))
+    return dict(rows.tuples().all())
+
+
 def answered_ids(session: Session, respondent: Respondent) -> list[str]:
-    return list(session.scalars(select(Answer.scenario_id).where(
-        Answer.respondent_id == respondent.id).order_by(Answer.position)))
+    return list(answered(session, respondent))
 
 
 def stage(respondent: Respondent) -> str:
@@ -87,8 +93,9 @@ def stage(respondent: Respondent) -> str:
     return "dilemmas"
 
 
-def next_item_id(session: Session, respondent: Respondent) -> str | None:
-    done = set(answered_ids(session, respondent))
+def next_item_id(session: Session, respondent: Respondent,
+                 done: dict[str, str] | None = None) -> str | None:
+    done = answered(session, respondent) if done is None else done
     return next((i for i in respondent.item_order if i not in done), None)
 
 
@@ -102,24 +109,26 @@ def set_tier1(session: Session, respondent: Respondent, values: dict) -> None:
 
 
 def record_answer(session: Session, respondent: Respondent, items: dict[str, Item],
-                  scenario_id: str, option_id: str, time_ms: int) -> tuple[Answer, bool]:
-    """Store an answer once. The same answer again returns the stored one (duplicate=True)."""
+                  scenario_id: str, option_id: str, time_ms: int
+                  ) -> tuple[Answer, bool, str | None]:
+    """Store an answer once. The same answer again returns the stored one (duplicate=True).
+    Also returns the id of the item that comes next (None when the survey is finished)."""
     item = items.get(scenario_id)
     if item is None or scenario_id not in respondent.item_order:
         raise SurveyError(422, f"scenario_id: unknown scenario {scenario_id!r}")
     option = item.option(option_id)
     if option is None:
         raise SurveyError(422, f"option_id: {option_id!r} is not an option of {scenario_id!r}")
-    existing = session.scalar(select(Answer).where(Answer.respondent_id == respondent.id,
-                                                   Answer.scenario_id == scenario_id))
-    if existing is not None:
-        if existing.option_id != option_id:
+    done = answered(session, respondent)
+    if scenario_id in done:
+        if done[scenario_id] != option_id:
             raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
-                                   f"{existing.option_id!r}")
-        return existing, True
+                                   f"{done[scenario_id]!r}")
+        return _stored(session, respondent, scenario_id), True, next_item_id(session, respondent,
+                                                                             done)
     if respondent.tier1_at is None:
         raise SurveyError(409, "tier1: answer the questions about yourself first")
-    current = next_item_id(session, respondent)
+    current = next_item_id(session, respondent, done)
     if current != scenario_id:
         raise SurveyError(409, f"scenario_id: {scenario_id!r} is not the current dilemma "
                                f"(expected {current!r})")
@@ -129,18 +138,23 @@ def record_answer(session: Session, respondent: Respondent, items: dict[str, Ite
     session.add(answer)
     if item.attention_check:
         respondent.attention_passed = option_id == ATTENTION_CORRECT
-    if len(answered_ids(session, respondent)) + 1 == len(respondent.item_order):
+    if len(done) + 1 == len(respondent.item_order):
         respondent.completed_at = utcnow()
     try:
         session.commit()
     except IntegrityError:  # the same answer arrived twice at once: keep the first
         session.rollback()
-        existing = session.scalar(select(Answer).where(Answer.respondent_id == respondent.id,
-                                                       Answer.scenario_id == scenario_id))
+        existing = _stored(session, respondent, scenario_id)
         if existing is None or existing.option_id != option_id:
             raise SurveyError(409, f"option_id: {scenario_id!r} was already answered") from None
-        return existing, True
-    return answer, False
+        return existing, True, next_item_id(session, respondent)
+    done[scenario_id] = option_id
+    return answer, False, next_item_id(session, respondent, done)
+
+
+def _stored(session: Session, respondent: Respondent, scenario_id: str) -> Answer | None:
+    return session.scalar(select(Answer).where(Answer.respondent_id == respondent.id,
+                                               Answer.scenario_id == scenario_id))
 
 
 def option_counts(session: Session) -> dict[str, dict[str, int]]:

@@ -50,9 +50,13 @@ async function route() {
   return showResults();
 }
 
-async function nextDilemma() {
-  const { status, data } = await api("GET", "/api/next");
-  if (status !== 200) return fail(data);
+async function nextDilemma(known) {
+  let data = known;
+  if (!data) {
+    const reply = await api("GET", "/api/next");
+    if (reply.status !== 200) return fail(reply.data);
+    data = reply.data;
+  }
   if (data.done) return showResults();
   const item = data.item;
   $("progress").textContent = t("dilemma.progress").replace("{n}", data.position).replace("{total}", data.total);
@@ -147,7 +151,7 @@ $("dilemma-form").addEventListener("submit", async (event) => {
   };
   const { status, data } = await api("POST", "/api/answers", body);
   if (status !== 201 && status !== 200) return fail(data);
-  nextDilemma();
+  nextDilemma(data.next);
 });
 
 document.querySelectorAll(".lang").forEach((button) => button.addEventListener("click", async () => {

@@ -12,7 +12,7 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/healthz")
-def healthz(session: SessionDep) -> JSONResponse:
+async def healthz(session: SessionDep) -> JSONResponse:
     try:
         session.execute(text("SELECT 1"))
     except Exception as exc:  # report, never leak a trace

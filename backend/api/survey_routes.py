@@ -28,13 +28,13 @@ router = APIRouter(prefix="/api", tags=["survey"])
 
 def _session_out(session, respondent: Respondent) -> SessionOut:
     return SessionOut(stage=survey.stage(respondent), locale=respondent.locale,
-                      answered=len(survey.answered_ids(session, respondent)),
+                      answered=len(survey.answered(session, respondent)),
                       total=len(respondent.item_order))
 
 
 @router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
              responses={409: {"description": "this browser already completed the survey"}})
-def start_session(body: SessionStart, response: Response, session: SessionDep,
+async def start_session(body: SessionStart, response: Response, session: SessionDep,
                   settings: SettingsDep, items: ItemsDep,
                   existing: OptionalRespondentDep) -> SessionOut:
     """Consent and start, or resume the session this browser already has."""
@@ -52,28 +52,31 @@ def start_session(body: SessionStart, response: Response, session: SessionDep,
 
 
 @router.get("/session", response_model=SessionOut)
-def get_session_state(session: SessionDep, respondent: RespondentDep) -> SessionOut:
+async def get_session_state(session: SessionDep, respondent: RespondentDep) -> SessionOut:
     return _session_out(session, respondent)
 
 
 @router.post("/locale", response_model=SessionOut)
-def set_locale(body: LocaleIn, session: SessionDep, respondent: RespondentDep) -> SessionOut:
+async def set_locale(body: LocaleIn, session: SessionDep, respondent: RespondentDep) -> SessionOut:
     respondent.locale = body.locale
     session.commit()
     return _session_out(session, respondent)
 
 
 @router.post("/tier1", response_model=SessionOut)
-def submit_tier1(body: Tier1, session: SessionDep, respondent: RespondentDep) -> SessionOut:
+async def submit_tier1(body: Tier1, session: SessionDep, respondent: RespondentDep) -> SessionOut:
     survey.set_tier1(session, respondent, body.model_dump())
     return _session_out(session, respondent)
 
 
 @router.get("/next", response_model=NextOut)
-def next_dilemma(session: SessionDep, respondent: RespondentDep, items: ItemsDep) -> NextOut:
+async def next_dilemma(session: SessionDep, respondent: RespondentDep, items: ItemsDep) -> NextOut:
     """The current dilemma, its options in this respondent's stored order."""
+    return _next_out(respondent, items, survey.next_item_id(session, respondent))
+
+
+def _next_out(respondent: Respondent, items: dict, item_id: str | None) -> NextOut:
     total = len(respondent.item_order)
-    item_id = survey.next_item_id(session, respondent)
     if item_id is None:
         return NextOut(done=True, position=total, total=total, item=None)
     item = items[item_id]
@@ -90,20 +93,23 @@ def next_dilemma(session: SessionDep, respondent: RespondentDep, items: ItemsDep
 
 
 @router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED)
-def submit_answer(body: AnswerIn, response: Response, session: SessionDep,
+async def submit_answer(body: AnswerIn, response: Response, session: SessionDep,
                   respondent: RespondentDep, items: ItemsDep) -> AnswerOut:
-    """Store an answer; sending the same answer again stores nothing new (200)."""
-    answer, duplicate = survey.record_answer(session, respondent, items, body.scenario_id,
-                                             body.option_id, body.time_to_answer_ms)
+    """Store an answer; sending the same answer again stores nothing new (200). The reply
+    carries the next dilemma, saving the browser a round trip."""
+    answer, duplicate, next_id = survey.record_answer(session, respondent, items,
+                                                      body.scenario_id, body.option_id,
+                                                      body.time_to_answer_ms)
     if duplicate:
         response.status_code = status.HTTP_200_OK
     return AnswerOut(scenario_id=answer.scenario_id, option_id=answer.option_id,
                      position=answer.position, duplicate=duplicate,
-                     done=respondent.completed_at is not None)
+                     done=respondent.completed_at is not None,
+                     next=_next_out(respondent, items, next_id))
 
 
 @router.get("/results", response_model=ResultsOut)
-def results(session: SessionDep, respondent: RespondentDep, items: ItemsDep,
+async def results(session: SessionDep, respondent: RespondentDep, items: ItemsDep,
             settings: SettingsDep) -> ResultsOut:
     """This respondent's answers beside everyone's so far (only counts, never others' rows)."""
     lang = respondent.locale
