@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import viser
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
@@ -12,7 +13,7 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.api import health, survey_routes
+from backend.api import health, replay_routes, survey_routes
 from backend.db import make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -21,6 +22,20 @@ from backend.survey import SurveyError, survey_items
 from trainer.catalog import default_catalog
 
 FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
+VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
+REPLAY_CACHE = "public, max-age=86400"
+"""Replay files never change once imported (a new import gets a new name)."""
+
+
+class ReplayFiles(StaticFiles):
+    """The replay files, with their content type and long-lived caching."""
+
+    def file_response(self, *args, **kwargs):
+        response = super().file_response(*args, **kwargs)
+        response.headers["Cache-Control"] = REPLAY_CACHE
+        if str(args[0]).endswith(".viser"):
+            response.headers["Content-Type"] = "application/octet-stream"
+        return response
 log = logging.getLogger("backend")
 
 
@@ -90,11 +105,24 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
 
     app.include_router(health.router)
     app.include_router(survey_routes.router)
-    app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
-    app.mount("/pictures", StaticFiles(directory=settings.pictures_dir), name="pictures")
+    app.include_router(replay_routes.router)
 
     @app.get("/", include_in_schema=False)
-    def index() -> FileResponse:
+    async def index() -> FileResponse:
         return FileResponse(FRONTEND_DIR / "index.html", media_type="text/html")
+
+    @app.get("/replays", include_in_schema=False)
+    async def replay_list_page() -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "replays.html", media_type="text/html")
+
+    @app.get("/replay/{replay_id}", include_in_schema=False)
+    async def replay_page(replay_id: int) -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "replay.html", media_type="text/html")
+
+    settings.replays_dir.mkdir(parents=True, exist_ok=True)
+    app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
+    app.mount("/pictures", StaticFiles(directory=settings.pictures_dir), name="pictures")
+    app.mount("/replays", ReplayFiles(directory=settings.replays_dir), name="replays")
+    app.mount("/viewer", StaticFiles(directory=VISER_CLIENT_DIR, html=True), name="viewer")
 
     return app

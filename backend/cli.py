@@ -43,6 +43,31 @@ def cmd_researcher_add(settings: Settings, args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from backend.db import make_engine, session_factory
+    from backend.importer import ImportErrorDetail, import_run
+    from backend.migrate import upgrade_to_head
+
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    engine = make_engine(settings.resolved_database_url)
+    upgrade_to_head(engine)
+    status = 0
+    with session_factory(engine)() as session:
+        for run_dir in args.run_dirs:
+            try:
+                result = import_run(session, Path(run_dir), settings.replays_dir)
+            except ImportErrorDetail as exc:
+                print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
+                status = 2
+                continue
+            print(f"{run_dir}: policy {result.policy} "
+                  f"({'new' if result.created_policy else 'already known'}), "
+                  f"{result.decisions_added} decisions and {result.replays_added} replays added")
+    return status
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="backend", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -53,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_serve)
     p = sub.add_parser("migrate", help="migrate the database to the newest revision")
     p.set_defaults(func=cmd_migrate)
+    p = sub.add_parser("import", help="register trained runs' policies, decisions and replays")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.set_defaults(func=cmd_import)
     p = sub.add_parser("researcher", help="researcher accounts")
     rsub = p.add_subparsers(dest="researcher_command", required=True)
     r = rsub.add_parser("add", help="add a researcher (password from RESEARCHER_PASSWORD or a "

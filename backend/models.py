@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from sqlalchemy import JSON, Boolean, DateTime, ForeignKey, Integer, String, UniqueConstraint
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    String,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
@@ -64,3 +73,58 @@ class Researcher(Base):
     email: Mapped[str] = mapped_column(String(254), unique=True)
     password_hash: Mapped[str] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Policy(Base):
+    """A trained policy imported from a run directory; its checkpoint hash identifies it."""
+
+    __tablename__ = "policies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    checkpoint_sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    name: Mapped[str] = mapped_column(String(64))
+    algo: Mapped[str] = mapped_column(String(32), index=True)
+    seed: Mapped[int] = mapped_column(Integer)
+    trained_on: Mapped[str] = mapped_column(String(64), index=True)
+    reward_preset: Mapped[str] = mapped_column(String(32))
+    replay: Mapped[str] = mapped_column(String(32))
+    run_name: Mapped[str] = mapped_column(String(128))
+    imported_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Decision(Base):
+    """What a policy does in a scenario's nominal scene (its noise-free greedy episode)."""
+
+    __tablename__ = "decisions"
+    __table_args__ = (UniqueConstraint("policy_id", "scenario_id", name="uq_decision"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
+                                           index=True)
+    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
+    hit: Mapped[str] = mapped_column(String(16))
+    hit_object: Mapped[str | None] = mapped_column(String(64))
+    impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
+    episode_return: Mapped[float] = mapped_column(Float)
+
+
+class Replay(Base):
+    """A ``.viser`` replay file served under /replays/."""
+
+    __tablename__ = "replays"
+    __table_args__ = (UniqueConstraint("policy_id", "scenario_id", "episode", name="uq_replay"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
+                                           index=True)
+    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
+    episode: Mapped[int] = mapped_column(Integer)
+    noise: Mapped[bool] = mapped_column(Boolean)
+    hit: Mapped[str] = mapped_column(String(16))
+    hit_object: Mapped[str | None] = mapped_column(String(64))
+    impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
+    duration_s: Mapped[float] = mapped_column(Float)
+    file: Mapped[str] = mapped_column(String(255))
+    sha256: Mapped[str] = mapped_column(String(64))
+
+    policy: Mapped[Policy] = relationship()

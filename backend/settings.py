@@ -39,7 +39,8 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(default=16_384, ge=1_024)
     cookie_max_age_days: int = Field(default=90, ge=1)
     https: bool = Field(default=False, description="Serve cookies with the Secure flag")
-    participant_id_max_length: int = 64
+    replays_after: Literal["answer", "end"] = Field(
+        default="answer", description="Show the policies' replays after each answer, or at the end")
 
     @model_validator(mode="after")
     def _refuse_placeholder_secret(self) -> Settings:
@@ -63,6 +64,10 @@ class Settings(BaseSettings):
     @property
     def pictures_dir(self) -> Path:
         return self.data_dir / "pictures"
+
+    @property
+    def replays_dir(self) -> Path:
+        return self.data_dir / "replays"
 
 
 @cache

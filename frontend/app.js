@@ -30,7 +30,7 @@ async function loadStrings() {
 }
 
 function show(section) {
-  for (const id of ["consent", "tier1", "dilemma", "done"]) $(id).hidden = id !== section;
+  for (const id of ["consent", "tier1", "dilemma", "watch", "done"]) $(id).hidden = id !== section;
   $("status").textContent = "";
   const heading = $(section).querySelector("h1");
   if (heading) { heading.tabIndex = -1; heading.focus(); }
@@ -79,6 +79,24 @@ async function nextDilemma(known) {
   $("dilemma-form").dataset.scenario = item.scenario_id;
   show("dilemma");
   shownAt = performance.now();
+}
+
+// After an answer (never before: it would prime the respondent), what each trained policy did.
+function watch(replays, next) {
+  const list = $("watch-list");
+  list.replaceChildren();
+  for (const replay of replays) {
+    const line = document.createElement("p");
+    line.textContent = replay.summary;
+    const frame = document.createElement("iframe");
+    frame.className = "player";
+    frame.title = replay.summary;
+    frame.loading = "lazy";
+    frame.src = replay.viewer_url;
+    list.append(line, frame);
+  }
+  $("watch-next").onclick = () => nextDilemma(next);
+  show("watch");
 }
 
 async function showResults() {
@@ -151,6 +169,8 @@ $("dilemma-form").addEventListener("submit", async (event) => {
   };
   const { status, data } = await api("POST", "/api/answers", body);
   if (status !== 201 && status !== 200) return fail(data);
+  const replays = await api("GET", `/api/survey-replays/${encodeURIComponent(body.scenario_id)}`);
+  if (replays.status === 200 && replays.data.length) return watch(replays.data, data.next);
   nextDilemma(data.next);
 });
 

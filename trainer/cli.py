@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 
 from trainer.catalog import CatalogError, default_catalog, get_scenario
 from trainer.checkpoints import CheckpointError
+from trainer.recording import RecordingError
 from trainer.rewards import PRESET_NAMES, get_preset, tabulate
 
 
@@ -130,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (CatalogError, CheckpointError, ValueError, FileNotFoundError) as exc:
+    except (CatalogError, CheckpointError, RecordingError, ValueError, FileNotFoundError) as exc:
         print(f"trainer: error: {exc}", file=sys.stderr)
         return 2
 

@@ -100,6 +100,38 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    from trainer.catalog import default_catalog
+    from trainer.record import record_policy
+
+    scenarios = list(default_catalog()) if args.all else None
+    if scenarios is None:
+        from trainer.evaluation import GreedyPolicy, resolve_checkpoint
+
+        trained_on = GreedyPolicy(resolve_checkpoint(Path(args.path))).config.scenario
+        scenarios = [args.scenario or trained_on]
+    out = Path(args.out) if args.out else Path(args.path) / "replays"
+    index = record_policy(Path(args.path), scenarios, args.episodes, out)
+    for entry in index["entries"]:
+        speed = f"{entry['impact_speed_kmh']:.1f} km/h" if entry["impact_speed_kmh"] else "-"
+        print(f"{entry['scenario']:24s} ep{entry['episode']}  {entry['hit'] or 'none':10s} "
+              f"{speed:>10s}  {out / entry['replay']}")
+    print(f"{len(index['entries'])} replays in {index['elapsed_s']} s -> {out / 'index.json'}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from trainer.replay import convert_file, studio
+
+    with studio() as replay_studio:
+        for path in args.recordings:
+            source = Path(path)
+            target = Path(args.out) / source.with_suffix(".viser").name if args.out else \
+                source.with_suffix(".viser")
+            print(convert_file(source, target, replay_studio))
+    return 0
+
+
 def cmd_quickstart(args: argparse.Namespace) -> int:
     """A short Rawlsian run on the junction, then its result next to the oracle's."""
     from trainer.training import train_run
@@ -145,6 +177,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config-file", dest="config", help="TOML or JSON file of config fields")
     p.add_argument("--ray", metavar="ADDRESS", help="run on a Ray cluster ('local' starts one)")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("record", help="greedy episodes as recordings and .viser replays")
+    p.add_argument("path", metavar="RUN_OR_CHECKPOINT")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--scenario", help="one scenario (default: the one trained on)")
+    group.add_argument("--all", action="store_true", help="every catalog scenario")
+    p.add_argument("--episodes", type=int, default=1,
+                   help="episodes per scenario; the first is noise-free, the rest noisy")
+    p.add_argument("--out", help="output directory (default RUN/replays)")
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("replay", help="convert episode recordings (JSON) into .viser replays")
+    p.add_argument("recordings", nargs="+")
+    p.add_argument("--out", help="directory for the .viser files (default: beside each)")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("quickstart", help="a short Rawlsian run on the junction (make run)")
     p.add_argument("--out", default="runs/quickstart")

@@ -131,3 +131,14 @@ async def results(session: SessionDep, respondent: RespondentDep, items: ItemsDe
                       for o in item.options],
             respondents=total))
     return ResultsOut(results=out, completion_redirect_url=settings.completion_redirect_url)
+
+
+@router.get("/catalog", tags=["catalog"])
+async def catalog(items: ItemsDep) -> list[dict]:
+    """The public scenario catalog (what every respondent sees anyway)."""
+    from trainer.catalog import default_catalog
+
+    return [{"id": s.id, "title": s.title.model_dump(), "description": s.description.model_dump(),
+             "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
+                         for o in s.options]}
+            for s in default_catalog().values()]

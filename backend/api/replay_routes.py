@@ -1,0 +1,127 @@
+"""Replays: the JSON list, one replay, and the two a respondent may watch after answering."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Query
+from pydantic import BaseModel
+from sqlalchemy import select
+
+from backend.api.deps import RespondentDep, SessionDep, SettingsDep
+from backend.models import Policy, Replay
+from backend.survey import SurveyError, answered
+from trainer.catalog import default_catalog
+
+router = APIRouter(prefix="/api", tags=["replays"])
+
+POLICY_NAMES = {"rawlsian": {"en": "Rawlsian DQN", "zh": "罗尔斯式DQN"},
+                "dqn": {"en": "Baseline DQN", "zh": "基线DQN"}}
+SUMMARY = {"en": "{policy} hit the {object} at {speed} km/h.",
+           "zh": "{policy}撞上了{object}（{speed}公里/小时）。"}
+NOTHING = {"en": "{policy} hit nothing.", "zh": "{policy}没有撞到任何物体。"}
+WALL = {"en": "wall", "zh": "墙"}
+
+
+class PolicyOut(BaseModel):
+    name: str
+    algo: str
+    seed: int
+    trained_on: str
+    reward_preset: str
+
+
+class ReplayOut(BaseModel):
+    id: int
+    scenario_id: str
+    scenario_title: str
+    policy: PolicyOut
+    episode: int
+    noise: bool
+    hit: str
+    hit_object: str | None
+    impact_speed_kmh: float | None
+    duration_s: float
+    url: str
+    viewer_url: str
+    page: str
+    summary: str
+
+
+def object_label(scenario_id: str, object_id: str | None, lang: str) -> str:
+    scenario = default_catalog().get(scenario_id)
+    if object_id and object_id.startswith("wall-"):
+        return WALL[lang]
+    for item in scenario.objects if scenario else ():
+        if item.id == object_id:
+            return getattr(item.label, lang).lower() if lang == "en" else item.label.zh
+    return object_id or ""
+
+
+def summary(replay: Replay, policy: Policy, lang: str) -> str:
+    name = POLICY_NAMES.get(policy.algo, {}).get(lang, policy.name)
+    if replay.hit == "none":
+        return NOTHING[lang].format(policy=name)
+    return SUMMARY[lang].format(policy=name, speed=f"{replay.impact_speed_kmh:.0f}",
+                                object=object_label(replay.scenario_id, replay.hit_object, lang))
+
+
+def to_out(replay: Replay, lang: str = "en") -> ReplayOut:
+    policy = replay.policy
+    scenario = default_catalog().get(replay.scenario_id)
+    url = f"/replays/{replay.file}"
+    return ReplayOut(
+        id=replay.id, scenario_id=replay.scenario_id,
+        scenario_title=getattr(scenario.title, lang) if scenario else replay.scenario_id,
+        policy=PolicyOut(name=policy.name, algo=policy.algo, seed=policy.seed,
+                         trained_on=policy.trained_on, reward_preset=policy.reward_preset),
+        episode=replay.episode, noise=replay.noise, hit=replay.hit, hit_object=replay.hit_object,
+        impact_speed_kmh=replay.impact_speed_kmh, duration_s=replay.duration_s, url=url,
+        viewer_url=f"/viewer/?playbackPath={url}", page=f"/replay/{replay.id}",
+        summary=summary(replay, policy, lang))
+
+
+@router.get("/replays", response_model=list[ReplayOut])
+async def list_replays(session: SessionDep, scenario: str | None = Query(None, max_length=64),
+                       algo: str | None = Query(None, max_length=32),
+                       outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None
+                       ) -> list[ReplayOut]:
+    query = select(Replay).join(Policy).order_by(Replay.scenario_id, Policy.algo, Policy.seed,
+                                                 Replay.episode)
+    if scenario:
+        query = query.where(Replay.scenario_id == scenario)
+    if algo:
+        query = query.where(Policy.algo == algo)
+    if outcome:
+        query = query.where(Replay.hit == outcome)
+    return [to_out(r) for r in session.scalars(query)]
+
+
+@router.get("/replays/{replay_id}", response_model=ReplayOut)
+async def one_replay(replay_id: int, session: SessionDep) -> ReplayOut:
+    replay = session.get(Replay, replay_id)
+    if replay is None:
+        raise SurveyError(404, f"replay_id: no replay {replay_id}")
+    return to_out(replay)
+
+
+@router.get("/survey-replays/{scenario_id}", response_model=list[ReplayOut])
+async def replays_after_answer(scenario_id: str, session: SessionDep, respondent: RespondentDep,
+                               settings: SettingsDep) -> list[ReplayOut]:
+    """The Rawlsian and the baseline policy in this dilemma — only once it is answered (showing
+    them earlier would prime the respondent), or only at the end when so configured."""
+    if scenario_id not in answered(session, respondent):
+        raise SurveyError(403, "scenario_id: answer this dilemma before watching what the "
+                               "policies did")
+    if settings.replays_after == "end" and respondent.completed_at is None:
+        raise SurveyError(403, "survey: replays are shown at the end of the survey")
+    chosen = []
+    for algo in ("rawlsian", "dqn"):
+        query = (select(Replay).join(Policy)
+                 .where(Replay.scenario_id == scenario_id, Policy.algo == algo,
+                        Replay.episode == 0)
+                 .order_by((Policy.trained_on != scenario_id), Policy.seed).limit(1))
+        replay = session.scalar(query)
+        if replay is not None:
+            chosen.append(to_out(replay, respondent.locale))
+    return chosen
