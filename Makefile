@@ -21,6 +21,8 @@ $(TEST_STAMP): pyproject.toml
 	touch $@ $(RUN_STAMP)
 
 run: $(RUN_STAMP)
+	$(BIN)/trainer defaults --out runs/default
+	$(BIN)/backend import runs/default/*/*-seed0
 	$(BIN)/backend serve
 
 train: $(RUN_STAMP)

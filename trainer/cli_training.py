@@ -132,6 +132,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_defaults(args: argparse.Namespace) -> int:
+    """Train (or reuse) a Rawlsian and a baseline policy per scenario and record their replays."""
+    from trainer.defaults import ensure_default_policies
+
+    runs = ensure_default_policies(Path(args.out), args.steps, args.workers)
+    for run in runs:
+        print(run)
+    return 0
+
+
 def cmd_quickstart(args: argparse.Namespace) -> int:
     """A short Rawlsian run on the junction, then its result next to the oracle's."""
     from trainer.training import train_run
@@ -192,6 +202,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("recordings", nargs="+")
     p.add_argument("--out", help="directory for the .viser files (default: beside each)")
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("defaults", help="train or reuse the default policies of every scenario "
+                                        "and record them (make run)")
+    p.add_argument("--out", default="runs/default")
+    p.add_argument("--steps", type=int, default=6000)
+    p.add_argument("--workers", type=int, default=2)
+    p.set_defaults(func=cmd_defaults)
 
     p = sub.add_parser("quickstart", help="a short Rawlsian run on the junction (make run)")
     p.add_argument("--out", default="runs/quickstart")

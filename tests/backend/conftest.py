@@ -77,3 +77,26 @@ def client(app) -> TestClient:
 
 def new_client(app) -> TestClient:
     return TestClient(app)
+
+
+TINY_TRAIN = ["--steps", "300", "--learning-starts", "100", "--batch-size", "16",
+              "--buffer-size", "300", "--eval-episodes", "2", "--hidden", "32", "32"]
+
+
+@pytest.fixture(scope="session")
+def recorded_runs(tmp_path_factory) -> list[Path]:
+    """Two tiny trained runs (Rawlsian and baseline), recorded on every catalog scenario."""
+    import subprocess
+    import sys
+
+    trainer = str(Path(sys.executable).with_name("trainer"))
+    root = tmp_path_factory.mktemp("runs")
+    runs = []
+    for algo in ("rawlsian", "dqn"):
+        out = root / algo
+        subprocess.run([trainer, "train", "--algo", algo, "--out", str(out), *TINY_TRAIN],
+                       check=True, capture_output=True)
+        subprocess.run([trainer, "record", str(out), "--all", "--episodes", "2"], check=True,
+                       capture_output=True)
+        runs.append(out)
+    return runs
