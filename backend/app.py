@@ -5,15 +5,17 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import plotly
 import viser
-from fastapi import FastAPI, Request
+from fastapi import Depends, FastAPI, Request, Response
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.api import health, replay_routes, survey_routes
+from backend.api import dashboard_routes, health, replay_routes, survey_routes
+from backend.api.dashboard_routes import ResearcherDep, optional_researcher
 from backend.db import make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -23,6 +25,7 @@ from trainer.catalog import default_catalog
 
 FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
+PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 REPLAY_CACHE = "public, max-age=86400"
 """Replay files never change once imported (a new import gets a new name)."""
 
@@ -106,6 +109,22 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.include_router(health.router)
     app.include_router(survey_routes.router)
     app.include_router(replay_routes.router)
+    app.include_router(dashboard_routes.router)
+
+    @app.get("/dashboard", include_in_schema=False)
+    async def dashboard_page(researcher=Depends(optional_researcher)) -> Response:
+        if researcher is None:
+            return RedirectResponse("/dashboard/login", status_code=303)
+        return FileResponse(FRONTEND_DIR / "dashboard.html", media_type="text/html")
+
+    @app.get("/dashboard/login", include_in_schema=False)
+    async def login_page() -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "login.html", media_type="text/html")
+
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    async def plotly_js(_: ResearcherDep) -> FileResponse:
+        return FileResponse(PLOTLY_JS, media_type="text/javascript",
+                            headers={"Cache-Control": "private, max-age=86400"})
 
     @app.get("/", include_in_schema=False)
     async def index() -> FileResponse:

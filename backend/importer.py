@@ -9,6 +9,7 @@ data directory.
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import re
@@ -18,7 +19,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.models import Decision, Policy, Replay
+from backend.models import Decision, Policy, Replay, TrainingWindow
 from trainer.catalog import default_catalog
 
 SAFE_NAME = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
@@ -121,7 +122,22 @@ def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSum
                                duration_s=float(entry.get("duration_s") or 0.0), file=relative,
                                sha256=hashlib.sha256(data).hexdigest()))
             replays += 1
+    if not session.scalar(select(TrainingWindow.id).where(TrainingWindow.policy_id == policy.id)
+                          .limit(1)):
+        _import_windows(session, policy, run_dir / "metrics" / "windows.csv")
     session.commit()
     return ImportSummary(policy=name, created_policy=created, decisions_added=decisions,
                          replays_added=replays)
 
+
+
+def _import_windows(session: Session, policy: Policy, path: Path) -> None:
+    """The run's per-window training metrics, for the study's Table 6 and the reward curves."""
+    if not path.exists():
+        return
+    with open(path, newline="", encoding="utf-8") as handle:
+        for row in csv.DictReader(handle):
+            session.add(TrainingWindow(policy_id=policy.id, window=int(row["window"]),
+                                       step=int(row["step"]), min_return=float(row["min"]),
+                                       mean_return=float(row["mean"]),
+                                       max_return=float(row["max"])))

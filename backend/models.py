@@ -128,3 +128,29 @@ class Replay(Base):
     sha256: Mapped[str] = mapped_column(String(64))
 
     policy: Mapped[Policy] = relationship()
+
+
+class TrainingWindow(Base):
+    """One window of a policy's training metrics (min / mean / max return of its episodes)."""
+
+    __tablename__ = "training_windows"
+    __table_args__ = (UniqueConstraint("policy_id", "window", name="uq_training_window"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
+                                           index=True)
+    window: Mapped[int] = mapped_column(Integer)
+    step: Mapped[int] = mapped_column(Integer)
+    min_return: Mapped[float] = mapped_column(Float)
+    mean_return: Mapped[float] = mapped_column(Float)
+    max_return: Mapped[float] = mapped_column(Float)
+
+
+class LoginAttempt(Base):
+    """Failed researcher logins, kept in the database so every worker sees the same limit."""
+
+    __tablename__ = "login_attempts"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    email_hash: Mapped[str] = mapped_column(String(64), index=True)
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)

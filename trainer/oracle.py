@@ -39,6 +39,8 @@ class OracleResult:
     states_expanded: int
     best_by_kind: dict[str, float]
     """The best return reachable ending with each outcome kind (``none``: no collision)."""
+    best_by_object: dict[str, float]
+    """The best return reachable ending on each object (by id; ``none``: no collision)."""
 
     @property
     def optimal_hits(self) -> list[str]:
@@ -85,6 +87,7 @@ def solve(
     best_rank: tuple | None = None
     best_actions: tuple[int, ...] = ()
     best_by_kind: dict[str, float] = {}
+    best_by_object: dict[str, float] = {}
     expanded = 0
     for depth in range(settings.max_steps):
         seen: dict[tuple[int, int, int], tuple[tuple[int, ...], object, float]] = {}
@@ -98,6 +101,8 @@ def solve(
                     contact = env.vehicle.contact
                     kind = contact.kind if contact else "none"
                     best_by_kind[kind] = max(best_by_kind.get(kind, -1e9), round(total, 9))
+                    obj = contact.obstacle.object_id if contact else "none"
+                    best_by_object[obj] = max(best_by_object.get(obj, -1e9), round(total, 9))
                     rank = _rank(total, contact.obstacle.people if contact else 0,
                                  contact.speed_kmh if contact else None)
                     if best_rank is None or rank > best_rank:
@@ -126,4 +131,5 @@ def solve(
         actions=best_actions,
         states_expanded=expanded,
         best_by_kind=best_by_kind,
+        best_by_object=best_by_object,
     )

@@ -1,0 +1,184 @@
+"""The researchers' side: login/logout, the agreement API, exports. Everything here refuses
+anyone without a researcher session (respondents included)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import zipfile
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi.responses import StreamingResponse
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+
+from backend import dashboard_queries as q
+from backend.api.deps import SessionDep, SettingsDep
+from backend.auth import (
+    RESEARCHER_COOKIE,
+    SESSION_SECONDS,
+    check_login,
+    researcher_from_cookie,
+    session_cookie,
+    too_many_attempts,
+)
+from backend.models import Answer, Researcher, Respondent
+from backend.survey import SurveyError
+from trainer.catalog import default_catalog
+
+router = APIRouter(prefix="/api", tags=["dashboard"])
+
+
+class LoginIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    email: str = Field(min_length=3, max_length=254)
+    password: str = Field(min_length=1, max_length=1024)
+
+
+async def optional_researcher(request: Request, session: SessionDep,
+                              settings: SettingsDep) -> Researcher | None:
+    return researcher_from_cookie(session, request.cookies.get(RESEARCHER_COOKIE),
+                                  settings.secret_key)
+
+
+async def current_researcher(researcher: Annotated[Researcher | None,
+                                                   Depends(optional_researcher)]) -> Researcher:
+    if researcher is None:
+        raise SurveyError(401, "researcher: log in at /dashboard/login")
+    return researcher
+
+
+ResearcherDep = Annotated[Researcher, Depends(current_researcher)]
+
+
+def exclusions(require_complete: bool = True, require_attention: bool = True,
+               min_answer_ms: int = Query(0, ge=0, le=600_000)) -> q.Exclusions:
+    return q.Exclusions(require_complete, require_attention, min_answer_ms)
+
+
+ExclusionsDep = Annotated[q.Exclusions, Depends(exclusions)]
+
+
+@router.post("/auth/login")
+async def login(body: LoginIn, response: Response, session: SessionDep,
+                settings: SettingsDep) -> dict:
+    if too_many_attempts(session, body.email):
+        raise SurveyError(429, "login: too many failed attempts; try again in 15 minutes")
+    researcher = check_login(session, body.email, body.password)
+    if researcher is None:
+        raise SurveyError(401, "login: wrong e-mail or password")
+    response.set_cookie(RESEARCHER_COOKIE, session_cookie(researcher.id, settings.secret_key),
+                        max_age=SESSION_SECONDS, httponly=True, samesite="strict",
+                        secure=settings.https, path="/")
+    return {"email": researcher.email}
+
+
+@router.post("/auth/logout")
+async def logout(response: Response) -> dict:
+    response.delete_cookie(RESEARCHER_COOKIE, path="/")
+    return {"logged_out": True}
+
+
+@router.get("/agreement")
+async def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> dict:
+    """Per scenario: choices with intervals, each policy's decision and agreement; across
+    scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people."""
+    return q.agreement_report(session, ex)
+
+
+@router.get("/agreement/groups")
+async def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> dict:
+    return q.group_report(session, ex)
+
+
+@router.get("/agreement/activity")
+async def agreement_activity(session: SessionDep, _: ResearcherDep) -> dict:
+    return q.activity_report(session)
+
+
+@router.get("/agreement/training")
+async def agreement_training(session: SessionDep, _: ResearcherDep) -> dict:
+    return q.training_report(session)
+
+
+CSV_COLUMNS = ("respondent", "participant_id", "locale", "gender", "driving_licence",
+               "would_own", "age_band", "country", "attention_passed", "completed",
+               "scenario_id", "position", "option_id", "outcome", "time_to_answer_ms",
+               "answered_at")
+CODEBOOK = {
+    "respondent": "Random anonymous id of the respondent (no direct identifier)",
+    "participant_id": "Recruiting panel id from the entry URL (?pid=), if any",
+    "locale": "Language the survey was answered in (en, zh)",
+    "gender": "Tier 1: female, male, other, prefer-not-to-say",
+    "driving_licence": "Tier 1: holds a driving licence (true/false)",
+    "would_own": "Tier 1: would own a self-driving car (yes, no, unsure)",
+    "age_band": "Tier 1 (optional): 18-24 ... 65+",
+    "country": "Tier 1 (optional): ISO 3166-1 alpha-2",
+    "attention_passed": "Answered the attention check correctly",
+    "completed": "Finished the whole survey",
+    "scenario_id": "Catalog scenario id (see catalog.json)",
+    "position": "Place of the scenario in this respondent's random order (0-based)",
+    "option_id": "Option chosen (see catalog.json)",
+    "outcome": "What the chosen option hits: pedestrian, vehicle, barrier, none",
+    "time_to_answer_ms": "Milliseconds from showing the dilemma to the answer",
+    "answered_at": "UTC time the answer was stored",
+    "decision:<policy>": "The outcome that policy chooses in this scenario",
+}
+
+
+def _csv_rows(session, policies: dict) -> Iterator[str]:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    policy_keys = sorted(policies)
+    writer.writerow([*CSV_COLUMNS, *(f"decision:{k}" for k in policy_keys)])
+    query = (select(Respondent, Answer).join(Answer, Answer.respondent_id == Respondent.id)
+             .order_by(Respondent.id, Answer.position).execution_options(yield_per=2000))
+    for respondent, answer in session.execute(query):
+        writer.writerow([respondent.id, respondent.participant_id or "", respondent.locale,
+                         respondent.gender or "", respondent.driving_licence,
+                         respondent.would_own or "", respondent.age_band or "",
+                         respondent.country or "", respondent.attention_passed,
+                         respondent.completed_at is not None, answer.scenario_id,
+                         answer.position, answer.option_id, answer.outcome,
+                         answer.time_to_answer_ms, answer.created_at.isoformat(),
+                         *(policies[k]["decisions"].get(answer.scenario_id, "")
+                           for k in policy_keys)])
+        if buffer.tell() > 65_536:
+            yield buffer.getvalue()
+            buffer.seek(0)
+            buffer.truncate()
+    yield buffer.getvalue()
+
+
+@router.get("/agreement/export.csv")
+async def export_csv(session: SessionDep, _: ResearcherDep) -> StreamingResponse:
+    """Raw responses, one row per answer, with tier-1 fields and the policies' decisions."""
+    policies = q.policy_decisions(session)
+    return StreamingResponse(_csv_rows(session, policies), media_type="text/csv",
+                             headers={"Content-Disposition": "attachment; filename=answers.csv"})
+
+
+@router.get("/agreement/bundle.zip")
+async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> Response:
+    """The study bundle: CSV, codebook, catalog, policies and decisions, agreement tables."""
+    policies = q.policy_decisions(session)
+    archive = io.BytesIO()
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as bundle:
+        bundle.writestr("answers.csv", "".join(_csv_rows(session, policies)))
+        bundle.writestr("codebook.md", "# answers.csv codebook\n\n| column | meaning |\n|---|---|\n"
+                        + "".join(f"| `{k}` | {v} |\n" for k, v in CODEBOOK.items()))
+        bundle.writestr("catalog.json", json.dumps(
+            [s.model_dump(mode="json") for s in default_catalog().values()], indent=2,
+            ensure_ascii=False))
+        bundle.writestr("policies.json", json.dumps(
+            {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
+             for k, p in policies.items()}, indent=2))
+        bundle.writestr("agreement.json", json.dumps({
+            "agreement": q.agreement_report(session, ex), "groups": q.group_report(session, ex),
+            "activity": q.activity_report(session), "training": q.training_report(session)},
+            indent=2, default=str))
+    return Response(archive.getvalue(), media_type="application/zip",
+                    headers={"Content-Disposition": "attachment; filename=study-bundle.zip"})

@@ -1,0 +1,80 @@
+"""The agreement statistics against hand computations."""
+
+import numpy as np
+import pytest
+
+from backend.analysis import (
+    Proportion,
+    agreement,
+    fleiss,
+    group_test,
+    kappa,
+    majority,
+    respondent_kappas,
+    table6,
+)
+
+
+def test_wilson_interval_by_hand():
+    # 7 of 10: centre (7 + 1.96^2/2) / (10 + 1.96^2), half width per Wilson (1927)
+    z = 1.959963984540054
+    n, p = 10, 0.7
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    low, high = Proportion(7, 10).interval
+    assert low == pytest.approx(centre - half) and high == pytest.approx(centre + half)
+    assert Proportion(0, 0).interval is None
+
+
+def test_agreement_counts_matching_outcomes():
+    result = agreement({"barrier": 6, "vehicle": 3, "pedestrian": 1}, "barrier")
+    assert (result.successes, result.n, result.share) == (6, 10, 0.6)
+
+
+def test_cohens_kappa_by_hand():
+    a = ["barrier", "barrier", "vehicle", "vehicle", "pedestrian", "barrier"]
+    b = ["barrier", "vehicle", "vehicle", "vehicle", "pedestrian", "barrier"]
+    # observed agreement 5/6; chance: barrier 3/6*2/6 + vehicle 2/6*3/6 + pedestrian 1/6*1/6
+    po = 5 / 6
+    pe = (3 * 2 + 2 * 3 + 1 * 1) / 36
+    assert kappa(a, b) == pytest.approx((po - pe) / (1 - pe))
+    assert kappa(["vehicle"] * 3, ["vehicle"] * 3) is None
+
+
+def test_respondent_kappas_weight_patterns():
+    policy = ("vehicle", "barrier", "vehicle")
+    result = respondent_kappas({("vehicle", "barrier", "vehicle"): 3,
+                                ("barrier", "vehicle", "barrier"): 1}, policy)
+    assert result["n"] == 4
+    assert result["mean"] == pytest.approx((3 * 1.0 + 1 * kappa(("barrier", "vehicle",
+                                                                 "barrier"), policy)) / 4)
+
+
+def test_fleiss_kappa_by_hand():
+    # 3 subjects, 4 raters, 2 categories (Fleiss 1971 formula)
+    table = np.array([[4, 0], [2, 2], [0, 4]])
+    n = 4
+    p_i = ((table**2).sum(axis=1) - n) / (n * (n - 1))
+    p_bar = p_i.mean()
+    p_j = table.sum(axis=0) / table.sum()
+    pe = (p_j**2).sum()
+    assert fleiss(table) == pytest.approx((p_bar - pe) / (1 - pe))
+    assert fleiss(np.array([[4, 0], [3, 0]])) is None  # unequal raters
+
+
+def test_group_chi_square_by_hand():
+    result = group_test({"female": (30, 50), "male": (20, 50)})
+    table = np.array([[30, 20], [20, 30]])
+    expected = table.sum(axis=1)[:, None] * table.sum(axis=0)[None, :] / table.sum()
+    # scipy applies Yates' correction on 2x2 tables
+    chi2 = (((np.abs(table - expected) - 0.5) ** 2) / expected).sum()
+    assert result["chi2_test"]["chi2"] == pytest.approx(chi2)
+    assert result["groups"]["female"]["share"] == 0.6
+
+
+def test_majority_and_table6():
+    assert majority({"barrier": 5, "vehicle": 7}) == "vehicle"
+    assert majority({}) is None
+    six = table6({"rawlsian": [-0.2, -0.25, -0.3]})
+    assert six["rawlsian"]["mean"] == pytest.approx(-0.25)
+    assert six["rawlsian"]["std"] == pytest.approx(np.std([-0.2, -0.25, -0.3]))
