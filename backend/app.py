@@ -7,7 +7,7 @@ from pathlib import Path
 
 import plotly
 import viser
-from fastapi import Depends, FastAPI, Request, Response
+from fastapi import FastAPI, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
@@ -15,7 +15,7 @@ from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api import dashboard_routes, health, replay_routes, survey_routes
-from backend.api.dashboard_routes import ResearcherDep, optional_researcher
+from backend.api.dashboard_routes import OptionalResearcherDep, ResearcherDep
 from backend.db import make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -112,7 +112,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.include_router(dashboard_routes.router)
 
     @app.get("/dashboard", include_in_schema=False)
-    async def dashboard_page(researcher=Depends(optional_researcher)) -> Response:
+    async def dashboard_page(researcher: OptionalResearcherDep) -> Response:
         if researcher is None:
             return RedirectResponse("/dashboard/login", status_code=303)
         return FileResponse(FRONTEND_DIR / "dashboard.html", media_type="text/html")

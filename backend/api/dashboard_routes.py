@@ -52,6 +52,7 @@ async def current_researcher(researcher: Annotated[Researcher | None,
 
 
 ResearcherDep = Annotated[Researcher, Depends(current_researcher)]
+OptionalResearcherDep = Annotated[Researcher | None, Depends(optional_researcher)]
 
 
 def exclusions(require_complete: bool = True, require_attention: bool = True,

@@ -52,7 +52,8 @@ def test_researcher_logs_in_and_sees_the_charts(server, tmp_path):
         for chart in ("#heatmap", "#kappa", "#groups", "#timeline", "#funnel", "#training"):
             expect(page.locator(f"{chart} .main-svg").first).to_be_visible(timeout=20_000)
         expect(page.locator("#choices .chart")).to_have_count(8)
-        expect(page.locator("#heatmap .hm, #heatmap image, #heatmap .heatmaplayer")).not_to_have_count(0)
+        heat = page.locator("#heatmap .hm, #heatmap image, #heatmap .heatmaplayer")
+        expect(heat).not_to_have_count(0)
         page.screenshot(path=str(SCREENSHOT), full_page=True)
         page.get_by_role("button", name="Log out").click()
         expect(page).to_have_url(server.url + "/dashboard/login")
