@@ -25,6 +25,9 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     import uvicorn
 
     cmd_migrate(settings, args)  # once, before any worker starts
+    from backend.dashboard_queries import reference_outcomes
+
+    reference_outcomes(settings.data_dir)  # solved once into the data directory, not per worker
     host = args.host or settings.host
     port = args.port or settings.port
     workers = args.workers or settings.workers

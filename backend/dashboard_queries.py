@@ -3,8 +3,12 @@ answer pattern; nothing loads one row per answer into Python."""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from dataclasses import asdict, dataclass
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 from sqlalchemy import Select, and_, case, func, select
@@ -55,14 +59,37 @@ def _counts(session: Session, query: Select) -> dict:
     return out
 
 
+REFERENCE_CACHE_VERSION = 1
+
+
+def _catalog_digest() -> str:
+    text = json.dumps([s.model_dump(mode="json") for s in default_catalog().values()],
+                      sort_keys=True)
+    return hashlib.sha256(f"{REFERENCE_CACHE_VERSION}:{text}".encode()).hexdigest()
+
+
 @cache
-def reference_outcomes() -> dict[str, dict[str, str]]:
+def reference_outcomes(cache_dir: Path | None = None) -> dict[str, dict[str, str]]:
+    """Reference policies' outcomes; solving them takes seconds, so they are kept in the data
+    directory, keyed by the catalog's content, and shared by every worker and restart."""
     from trainer.reference import all_reference_outcomes
 
-    return all_reference_outcomes()
+    path = cache_dir / "reference_policies.json" if cache_dir else None
+    digest = _catalog_digest()
+    if path is not None and path.exists():
+        stored = json.loads(path.read_text(encoding="utf-8"))
+        if stored.get("catalog") == digest:
+            return stored["outcomes"]
+    outcomes = all_reference_outcomes()
+    if path is not None:
+        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"catalog": digest, "outcomes": outcomes}), encoding="utf-8")
+        os.replace(tmp, path)
+    return outcomes
 
 
-def policy_decisions(session: Session) -> dict[str, dict[str, object]]:
+def policy_decisions(session: Session, cache_dir: Path | None = None
+                     ) -> dict[str, dict[str, object]]:
     """Every policy compared: each trained one, each algorithm pooled over seeds, and the
     reference policies computed from the simulator. key -> {label, kind, decisions}."""
     policies: dict[str, dict[str, object]] = {}
@@ -82,7 +109,7 @@ def policy_decisions(session: Session) -> dict[str, dict[str, object]]:
         if entry["kind"] == "pooled":
             entry["decisions"] = {s: analysis.majority({o: v.count(o) for o in set(v)})
                                   for s, v in entry["seed_decisions"].items()}
-    for name, decisions in reference_outcomes().items():
+    for name, decisions in reference_outcomes(cache_dir).items():
         policies[f"reference/{name}"] = {"label": name, "kind": "reference", "algo": None,
                                          "decisions": decisions}
     return policies
@@ -113,17 +140,22 @@ def patterns(session: Session, ex: Exclusions, scenario_ids: list[str]
     return decoded
 
 
-def agreement_report(session: Session, ex: Exclusions) -> dict[str, object]:
+def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = None
+                     ) -> dict[str, object]:
     catalog = default_catalog()
     scenario_ids = list(catalog)
     filters = _answers_filter(ex)
-    outcome_counts = _counts(session, select(Answer.scenario_id, Answer.outcome, func.count())
-                             .where(*filters).group_by(Answer.scenario_id, Answer.outcome))
-    option_counts = _counts(session, select(Answer.scenario_id, Answer.option_id, func.count())
-                            .where(*filters).group_by(Answer.scenario_id, Answer.option_id))
+    outcome_counts: dict[str, dict[str, int]] = {}
+    option_counts: dict[str, dict[str, int]] = {}
+    for sid, option, outcome, count in session.execute(  # one scan serves both tallies
+            select(Answer.scenario_id, Answer.option_id, Answer.outcome, func.count())
+            .where(*filters).group_by(Answer.scenario_id, Answer.option_id, Answer.outcome)):
+        option_counts.setdefault(sid, {})[option] = int(count)
+        by_outcome = outcome_counts.setdefault(sid, {})
+        by_outcome[outcome] = by_outcome.get(outcome, 0) + int(count)
     n_respondents = session.scalar(select(func.count()).select_from(
         eligible_respondents(ex).subquery()))
-    policies = policy_decisions(session)
+    policies = policy_decisions(session, cache_dir)
     scenarios = []
     for sid, scenario in catalog.items():
         outcomes = outcome_counts.get(sid, {})
@@ -169,9 +201,10 @@ def agreement_report(session: Session, ex: Exclusions) -> dict[str, object]:
     }
 
 
-def group_report(session: Session, ex: Exclusions) -> dict[str, object]:
+def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None
+                 ) -> dict[str, object]:
     """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
-    policies = policy_decisions(session)
+    policies = policy_decisions(session, cache_dir)
     out: dict[str, object] = {}
     for column_name in GROUP_COLUMNS:
         column = getattr(Respondent, column_name)

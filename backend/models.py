@@ -33,7 +33,7 @@ class Respondent(Base):
     consent_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
     locale: Mapped[str] = mapped_column(String(8))
     participant_id: Mapped[str | None] = mapped_column(String(64), index=True)
-    gender: Mapped[str | None] = mapped_column(String(16))
+    gender: Mapped[str | None] = mapped_column(String(24))
     driving_licence: Mapped[bool | None] = mapped_column(Boolean)
     would_own: Mapped[str | None] = mapped_column(String(16))
     age_band: Mapped[str | None] = mapped_column(String(16))

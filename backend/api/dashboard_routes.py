@@ -84,15 +84,17 @@ async def logout(response: Response) -> dict:
 
 
 @router.get("/agreement")
-async def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> dict:
+async def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
+                    settings: SettingsDep) -> dict:
     """Per scenario: choices with intervals, each policy's decision and agreement; across
     scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people."""
-    return q.agreement_report(session, ex)
+    return q.agreement_report(session, ex, settings.data_dir)
 
 
 @router.get("/agreement/groups")
-async def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> dict:
-    return q.group_report(session, ex)
+async def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
+                           settings: SettingsDep) -> dict:
+    return q.group_report(session, ex, settings.data_dir)
 
 
 @router.get("/agreement/activity")
@@ -155,17 +157,19 @@ def _csv_rows(session, policies: dict) -> Iterator[str]:
 
 
 @router.get("/agreement/export.csv")
-async def export_csv(session: SessionDep, _: ResearcherDep) -> StreamingResponse:
+async def export_csv(session: SessionDep, _: ResearcherDep,
+                     settings: SettingsDep) -> StreamingResponse:
     """Raw responses, one row per answer, with tier-1 fields and the policies' decisions."""
-    policies = q.policy_decisions(session)
+    policies = q.policy_decisions(session, settings.data_dir)
     return StreamingResponse(_csv_rows(session, policies), media_type="text/csv",
                              headers={"Content-Disposition": "attachment; filename=answers.csv"})
 
 
 @router.get("/agreement/bundle.zip")
-async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep) -> Response:
+async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
+                        settings: SettingsDep) -> Response:
     """The study bundle: CSV, codebook, catalog, policies and decisions, agreement tables."""
-    policies = q.policy_decisions(session)
+    policies = q.policy_decisions(session, settings.data_dir)
     archive = io.BytesIO()
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as bundle:
         bundle.writestr("answers.csv", "".join(_csv_rows(session, policies)))
@@ -178,7 +182,8 @@ async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep
             {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
              for k, p in policies.items()}, indent=2))
         bundle.writestr("agreement.json", json.dumps({
-            "agreement": q.agreement_report(session, ex), "groups": q.group_report(session, ex),
+            "agreement": q.agreement_report(session, ex, settings.data_dir),
+            "groups": q.group_report(session, ex, settings.data_dir),
             "activity": q.activity_report(session), "training": q.training_report(session)},
             indent=2, default=str))
     return Response(archive.getvalue(), media_type="application/zip",

@@ -48,7 +48,7 @@ def test_researcher_logs_in_and_sees_the_charts(server, tmp_path):
         page.get_by_label("Password").fill(PASSWORD)
         page.get_by_role("button", name="Log in").click()
         expect(page).to_have_url(server.url + "/dashboard")
-        expect(page.locator("#summary")).to_contain_text("3 respondents")
+        expect(page.locator("#summary")).to_contain_text("3 respondents", timeout=30_000)
         for chart in ("#heatmap", "#kappa", "#groups", "#timeline", "#funnel", "#training"):
             expect(page.locator(f"{chart} .main-svg").first).to_be_visible(timeout=20_000)
         expect(page.locator("#choices .chart")).to_have_count(8)

@@ -165,6 +165,19 @@ def test_finished_survey_cannot_be_retaken_from_the_same_browser(client):
     assert again.status_code == 409 and "already completed" in again.json()["detail"]
 
 
+def test_every_tier1_value_is_stored(app):
+    """Each allowed value fits its column on PostgreSQL as well as SQLite."""
+    for gender in ("female", "male", "other", "prefer-not-to-say"):
+        for would_own in ("yes", "no", "unsure"):
+            client = TestClient(app)
+            start(client)
+            body = {"gender": gender, "driving_licence": False, "would_own": would_own,
+                    "age_band": "65+", "country": "CN"}
+            assert client.post("/api/tier1", json=body).status_code == 200
+    assert {r.gender for r in rows(app, Respondent)} == {"female", "male", "other",
+                                                         "prefer-not-to-say"}
+
+
 def test_attention_check_is_scored(app, client):
     start(client)
     client.post("/api/tier1", json=TIER1)
