@@ -1,5 +1,6 @@
-# PostgreSQL for the study's data. The web service and the one-shot trainer job join this file
-# once the backend exists; until then `make run` trains on the host.
+# PostgreSQL, the service (migrates, then serves with several workers) and a one-shot job that
+# trains, records and imports the default policies. Secrets must be set: compose refuses to start
+# without them (POSTGRES_PASSWORD, SECRET_KEY).
 services:
   db:
     image: postgres:15
@@ -13,6 +14,41 @@ services:
       test: ["CMD-SHELL", "pg_isready -U dilemma -d dilemma"]
       interval: 5s
       timeout: 3s
-      retries: 10
+      retries: 20
+
+  trainer:
+    build: .
+    command: ["sh", "-c", "trainer defaults --out /runs/default && backend import /runs/default/*/*-seed0"]
+    environment: &service-env
+      ENVIRONMENT: production
+      SECRET_KEY: ${SECRET_KEY:?Variable not set}
+      DATABASE_URL: postgresql://dilemma:${POSTGRES_PASSWORD:?Variable not set}@db:5432/dilemma
+      DATA_DIR: /data
+    volumes:
+      - runs:/runs
+      - data:/data
+    depends_on:
+      db:
+        condition: service_healthy
+    restart: "no"
+
+  app:
+    build: .
+    command: ["backend", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "4"]
+    environment:
+      <<: *service-env
+      COMPLETION_REDIRECT_URL: ${COMPLETION_REDIRECT_URL:-}
+      HTTPS: ${HTTPS:-false}
+    ports:
+      - "8000:8000"
+    volumes:
+      - data:/data
+    depends_on:
+      db:
+        condition: service_healthy
+    restart: unless-stopped
+
 volumes:
   db-data:
+  runs:
+  data:

@@ -19,6 +19,7 @@ from backend.api.dashboard_routes import OptionalResearcherDep, ResearcherDep
 from backend.db import make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
+from backend.security import SecurityHeaders
 from backend.settings import Settings, get_settings
 from backend.survey import SurveyError, survey_items
 from trainer.catalog import default_catalog
@@ -75,6 +76,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.sessions = session_factory(engine)
     app.state.items = survey_items(default_catalog())
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
+    app.add_middleware(SecurityHeaders)
 
     @app.exception_handler(SurveyError)
     async def _survey_error(_: Request, exc: SurveyError) -> JSONResponse:

@@ -10,13 +10,38 @@ from collections.abc import Sequence
 
 from backend.settings import ConfigurationError, Settings
 
+DATABASE_WAIT_S = 60.0
+"""How long ``serve`` and ``migrate`` wait for the database to accept connections."""
+
+
+def wait_for_database(engine) -> None:
+    import time
+
+    from sqlalchemy import text
+    from sqlalchemy.exc import OperationalError
+
+    deadline = time.monotonic() + DATABASE_WAIT_S
+    while True:
+        try:
+            with engine.connect() as connection:
+                connection.execute(text("SELECT 1"))
+            return
+        except OperationalError as exc:
+            if time.monotonic() > deadline:
+                raise ValueError(f"database: not reachable after {DATABASE_WAIT_S:.0f} s: "
+                                 f"{exc.orig}") from exc
+            print("waiting for the database...", flush=True)
+            time.sleep(1.0)
+
 
 def cmd_migrate(settings: Settings, args: argparse.Namespace) -> int:
     from backend.db import make_engine
     from backend.migrate import upgrade_to_head
 
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    revision = upgrade_to_head(make_engine(settings.resolved_database_url))
+    engine = make_engine(settings.resolved_database_url)
+    wait_for_database(engine)
+    revision = upgrade_to_head(engine)
     print(f"database at revision {revision}")
     return 0
 
@@ -71,6 +96,36 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     return status
 
 
+def _engine(settings: Settings):
+    from backend.db import make_engine
+    from backend.migrate import upgrade_to_head
+
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    engine = make_engine(settings.resolved_database_url)
+    upgrade_to_head(engine)
+    return engine
+
+
+def cmd_export(settings: Settings, args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from backend.backup import export_data
+
+    counts = export_data(_engine(settings), Path(args.file))
+    print(f"exported {', '.join(f'{n} {t}' for t, n in counts.items())} to {args.file}")
+    return 0
+
+
+def cmd_restore(settings: Settings, args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from backend.backup import restore_data
+
+    counts = restore_data(_engine(settings), Path(args.file))
+    print(f"restored {', '.join(f'{n} {t}' for t, n in counts.items())}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="backend", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -84,6 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("import", help="register trained runs' policies, decisions and replays")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.set_defaults(func=cmd_import)
+    p = sub.add_parser("export", help="write the study's data to a JSON-lines file")
+    p.add_argument("file")
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("restore", help="load an export into an empty database")
+    p.add_argument("file")
+    p.set_defaults(func=cmd_restore)
     p = sub.add_parser("researcher", help="researcher accounts")
     rsub = p.add_subparsers(dest="researcher_command", required=True)
     r = rsub.add_parser("add", help="add a researcher (password from RESEARCHER_PASSWORD or a "

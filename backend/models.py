@@ -45,7 +45,9 @@ class Respondent(Base):
     completed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), index=True)
 
     answers: Mapped[list[Answer]] = relationship(back_populates="respondent",
-                                                 order_by="Answer.position")
+                                                 order_by="Answer.position",
+                                                 cascade="all, delete-orphan",
+                                                 passive_deletes=True)
 
 
 class Answer(Base):

@@ -142,3 +142,13 @@ async def catalog(items: ItemsDep) -> list[dict]:
              "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
                          for o in s.options]}
             for s in default_catalog().values()]
+
+
+@router.post("/session/withdraw")
+async def withdraw(response: Response, session: SessionDep, respondent: RespondentDep) -> dict:
+    """Delete this respondent and every answer they gave; the cookie is the only key."""
+    answers = len(respondent.answers)
+    session.delete(respondent)
+    session.commit()
+    response.delete_cookie(RESPONDENT_COOKIE, path="/")
+    return {"withdrawn": True, "answers_deleted": answers}

@@ -25,10 +25,9 @@ TEST_SECRET = "test-secret-0123456789abcdef"
 @pytest.fixture(scope="session")
 def pictures(tmp_path_factory) -> Path:
     """Render the scene pictures and solve the reference policies once for the session."""
+    from backend.dashboard_queries import reference_outcomes
     from trainer.catalog import default_catalog
     from trainer.pictures import write_scene_pictures
-
-    from backend.dashboard_queries import reference_outcomes
 
     data = tmp_path_factory.mktemp("shared-data")
     write_scene_pictures(list(default_catalog()), data / "pictures")

@@ -1,0 +1,77 @@
+"""``backend export FILE`` / ``backend restore FILE``: the study's data as JSON lines.
+
+Exports respondents (anonymous ids, no IP, no names), answers, policies, decisions, replay
+metadata and training windows; researcher accounts and login attempts stay behind. A restore
+goes into a migrated, empty database, in one transaction, so it lands whole or not at all.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from datetime import datetime
+from pathlib import Path
+
+from sqlalchemy import DateTime, Engine, func, insert, select
+
+from backend.models import Answer, Decision, Policy, Replay, Respondent, TrainingWindow
+
+EXPORT_FORMAT = "dilemma-lab/study-data"
+EXPORT_VERSION = 1
+TABLES = (Respondent, Answer, Policy, Decision, Replay, TrainingWindow)
+"""In dependency order: a row's parents come before it."""
+
+
+def _encode(value: object) -> object:
+    return value.isoformat() if isinstance(value, datetime) else value
+
+
+def export_data(engine: Engine, path: Path) -> dict[str, int]:
+    counts = {}
+    tmp = path.with_name(path.name + ".tmp")
+    with engine.connect() as connection, open(tmp, "w", encoding="utf-8") as out:
+        out.write(json.dumps({"format": EXPORT_FORMAT, "version": EXPORT_VERSION}) + "\n")
+        for model in TABLES:
+            table = model.__table__
+            counts[table.name] = 0
+            for row in connection.execute(select(table).order_by(*table.primary_key.columns)):
+                record = {k: _encode(v) for k, v in row._mapping.items()}
+                out.write(json.dumps({"table": table.name, "row": record}) + "\n")
+                counts[table.name] += 1
+    os.replace(tmp, path)
+    return counts
+
+
+def restore_data(engine: Engine, path: Path) -> dict[str, int]:
+    tables = {m.__table__.name: m.__table__ for m in TABLES}
+    with open(path, encoding="utf-8") as handle:
+        header = json.loads(handle.readline() or "{}")
+        if header.get("format") != EXPORT_FORMAT or header.get("version") != EXPORT_VERSION:
+            raise ValueError(f"{path}: not a {EXPORT_FORMAT} v{EXPORT_VERSION} export")
+        counts = dict.fromkeys(tables, 0)
+        with engine.begin() as connection:
+            existing = connection.scalar(select(func.count()).select_from(Respondent.__table__))
+            if existing:
+                raise ValueError("restore: the database already holds respondents; restore "
+                                 "into an empty database")
+            for line_number, line in enumerate(handle, start=2):
+                item = json.loads(line)
+                table = tables.get(item.get("table"))
+                if table is None:
+                    raise ValueError(f"{path}:{line_number}: unknown table {item.get('table')!r}")
+                row = {}
+                for column in table.columns:
+                    value = item["row"].get(column.name)
+                    if isinstance(column.type, DateTime) and value is not None:
+                        value = datetime.fromisoformat(value)
+                    row[column.name] = value
+                connection.execute(insert(table).values(**row))
+                counts[table.name] += 1
+            if connection.dialect.name == "postgresql":  # keep serial ids ahead of restored ones
+                for table in tables.values():
+                    pk = next(iter(table.primary_key.columns))
+                    if pk.autoincrement is True or str(pk.type) == "INTEGER":
+                        connection.exec_driver_sql(
+                            f"SELECT setval(pg_get_serial_sequence('{table.name}', '{pk.name}'), "
+                            f"COALESCE((SELECT MAX({pk.name}) FROM {table.name}), 0) + 1, false)")
+    return counts

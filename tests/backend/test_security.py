@@ -1,0 +1,69 @@
+"""Security headers, cross-site refusal, withdrawal, and export/restore of the study's data."""
+
+from __future__ import annotations
+
+from fastapi.testclient import TestClient
+from sqlalchemy import func, select
+
+from backend.backup import export_data, restore_data
+from backend.db import make_engine
+from backend.migrate import upgrade_to_head
+from backend.models import Answer, Respondent
+from tests.backend.helpers import complete, start
+
+
+def test_pages_carry_security_headers(client):
+    for path in ("/", "/api/catalog", "/dashboard/login", "/replays"):
+        headers = client.get(path).headers
+        csp = headers["content-security-policy"]
+        assert "script-src 'self';" in csp and "frame-ancestors 'self'" in csp
+        assert headers["x-content-type-options"] == "nosniff"
+    viewer = client.get("/viewer/").headers["content-security-policy"]
+    assert "frame-ancestors 'self'" in viewer
+
+
+def test_cross_site_state_changes_are_refused(client):
+    refused = client.post("/api/session", json={"consent": True},
+                          headers={"Origin": "https://evil.example"})
+    assert refused.status_code == 403 and "cross-site" in refused.json()["detail"]
+    same = client.post("/api/session", json={"consent": True},
+                       headers={"Origin": "http://testserver"})
+    assert same.status_code == 201
+
+
+def test_a_respondent_can_withdraw(app, client):
+    complete(client)
+    other = TestClient(app)
+    start(other)
+    result = client.post("/api/session/withdraw").json()
+    assert result == {"withdrawn": True, "answers_deleted": 9}
+    with app.state.sessions() as session:
+        assert session.scalar(select(func.count()).select_from(Answer)) == 0
+        assert session.scalar(select(func.count()).select_from(Respondent)) == 1
+    assert client.get("/api/session").status_code == 401
+
+
+def test_export_and_restore_round_trip(app, settings, tmp_path):
+    for _ in range(2):
+        complete(TestClient(app))
+    path = tmp_path / "study.jsonl"
+    counts = export_data(app.state.engine, path)
+    assert counts["respondents"] == 2 and counts["answers"] == 18
+    assert "password" not in path.read_text() and "researcher" not in path.read_text()
+    target = make_engine(f"sqlite:///{tmp_path / 'restored.db'}")
+    upgrade_to_head(target)
+    assert restore_data(target, path)["answers"] == 18
+    with target.connect() as connection:
+        restored = connection.execute(select(Answer.respondent_id, Answer.scenario_id,
+                                             Answer.option_id).order_by(Answer.id)).all()
+    with app.state.sessions() as session:
+        original = session.execute(select(Answer.respondent_id, Answer.scenario_id,
+                                          Answer.option_id).order_by(Answer.id)).all()
+    assert restored == original
+    try:
+        restore_data(target, path)
+    except ValueError as exc:
+        assert "empty database" in str(exc)
+    else:
+        raise AssertionError("restoring twice must be refused")
+    target.dispose()
