@@ -149,3 +149,21 @@ def test_sweep_on_a_local_ray_cluster(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert {a: s["runs"] for a, s in summary["algorithms"].items()} == {"rawlsian": 1, "dqn": 1}
     assert (out / "dqn-seed0" / "evaluation.json").exists()
+
+
+def test_sigkill_mid_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path):
+    out = tmp_path / "killed"
+    process = subprocess.Popen([TRAINER, "train", "--algo", "rawlsian", "--seed", "2", "--out",
+                                str(out), *TINY, "--steps", "200000", "--window", "2"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    latest = out / "checkpoints" / "latest.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not latest.exists():
+        time.sleep(0.2)
+    time.sleep(1.0)  # let it write more checkpoints, so the kill may land mid-write
+    process.kill()  # SIGKILL: no handler runs
+    process.wait()
+    saved = load_checkpoint(latest)["progress"]["step"]
+    assert 0 < saved < 200000
+    trainer("train", "--resume", str(out), "--steps", str(saved + 200))
+    assert load_checkpoint(latest)["progress"]["step"] == saved + 200

@@ -32,7 +32,8 @@ class LiveServer:
     def start(self, timeout: float = 60.0) -> LiveServer:
         self.process = subprocess.Popen(
             [BACKEND, "serve", "--port", str(self.port), "--workers", str(self.workers)],
-            env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            start_new_session=True)
         deadline = time.time() + timeout
         while time.time() < deadline:
             if self.process.poll() is not None:
@@ -44,6 +45,12 @@ class LiveServer:
                 pass
             time.sleep(0.2)
         raise RuntimeError("server did not become healthy")
+
+    def kill(self) -> None:
+        """SIGKILL the server and all its workers at once: no shutdown handlers run."""
+        if self.process and self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
 
     def stop(self, sig: int = signal.SIGTERM) -> None:
         if self.process and self.process.poll() is None:
