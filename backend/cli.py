@@ -57,8 +57,10 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     port = args.port or settings.port
     workers = args.workers or settings.workers
     print(f"serving on http://{host}:{port} with {workers} worker(s)", flush=True)
+    from backend.logs import LOGGING
+
     uvicorn.run("backend.main:app_factory", factory=True, host=host, port=port,
-                workers=workers, log_level="info", access_log=False, proxy_headers=False)
+                workers=workers, log_config=LOGGING, access_log=False, proxy_headers=False)
     return 0
 
 

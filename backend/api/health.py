@@ -1,4 +1,4 @@
-"""Liveness: the app answers and its database does too."""
+"""Health (the app and its database answer) and readiness (also: migrated to head)."""
 
 from __future__ import annotations
 
@@ -18,3 +18,18 @@ async def healthz(session: SessionDep) -> JSONResponse:
     except Exception as exc:  # report, never leak a trace
         return JSONResponse({"status": "unavailable", "database": type(exc).__name__}, 503)
     return JSONResponse({"status": "ok", "database": "ok"})
+
+
+@router.get("/readyz")
+async def readyz(session: SessionDep) -> JSONResponse:
+    """Ready to take traffic: the database answers and its schema is at the newest revision."""
+    from backend.migrate import head_revision
+
+    try:
+        current = session.execute(text("SELECT version_num FROM alembic_version")).scalar()
+    except Exception as exc:
+        return JSONResponse({"status": "not ready", "database": type(exc).__name__}, 503)
+    head = head_revision()
+    if current != head:
+        return JSONResponse({"status": "not ready", "revision": current, "head": head}, 503)
+    return JSONResponse({"status": "ready", "revision": current})

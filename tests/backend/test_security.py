@@ -67,3 +67,21 @@ def test_export_and_restore_round_trip(app, settings, tmp_path):
     else:
         raise AssertionError("restoring twice must be refused")
     target.dispose()
+
+
+def test_readiness_reports_the_schema_revision(client):
+    from backend.migrate import head_revision
+
+    assert client.get("/readyz").json() == {"status": "ready", "revision": head_revision()}
+
+
+def test_logs_are_json_lines():
+    import json
+    import logging
+
+    from backend.logs import JsonFormatter
+
+    record = logging.LogRecord("backend", logging.WARNING, __file__, 1, "database %s", ("lost",),
+                               None)
+    entry = json.loads(JsonFormatter().format(record))
+    assert entry["level"] == "warning" and entry["message"] == "database lost"
