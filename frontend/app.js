@@ -41,6 +41,11 @@ function fail(data) {
 }
 
 async function route() {
+  if (params.get("resume")) {
+    await api("POST", "/api/session/resume", { token: params.get("resume") });
+    params.delete("resume");
+    history.replaceState(null, "", location.pathname + (params.toString() ? `?${params}` : ""));
+  }
   const { status, data } = await api("GET", "/api/session");
   if (status === 401) return show("consent");
   if (status !== 200) return fail(data);
@@ -126,6 +131,12 @@ async function showResults() {
     tr.append(th, mine, all);
     body.append(tr);
   }
+  const link = await api("GET", "/api/session/link");
+  if (link.status === 200) {
+    $("resume-link").href = link.data.resume_url;
+    $("resume-link").textContent = location.origin + link.data.resume_url;
+    $("withdraw").hidden = false;
+  }
   if (data.completion_redirect_url) {
     $("redirect").hidden = false;
     $("redirect-link").href = data.completion_redirect_url;
@@ -172,6 +183,12 @@ $("dilemma-form").addEventListener("submit", async (event) => {
   const replays = await api("GET", `/api/survey-replays/${encodeURIComponent(body.scenario_id)}`);
   if (replays.status === 200 && replays.data.length) return watch(replays.data, data.next);
   nextDilemma(data.next);
+});
+
+$("withdraw-button").addEventListener("click", async () => {
+  if (!confirm(t("withdraw.confirm"))) return;
+  const { status } = await api("POST", "/api/session/withdraw");
+  if (status === 200) { $("withdraw").hidden = true; $("status").textContent = t("withdraw.done"); }
 });
 
 document.querySelectorAll(".lang").forEach((button) => button.addEventListener("click", async () => {

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
+from pydantic import BaseModel, ConfigDict, Field
 
 from backend import survey
 from backend.api.deps import ItemsDep, OptionalRespondentDep, RespondentDep, SessionDep, SettingsDep
-from backend.cookies import RESPONDENT_COOKIE, sign
+from backend.cookies import RESPONDENT_COOKIE, sign, verify
 from backend.models import Respondent
 from backend.schemas import (
     AnswerIn,
@@ -142,6 +143,30 @@ async def catalog(items: ItemsDep) -> list[dict]:
              "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
                          for o in s.options]}
             for s in default_catalog().values()]
+
+
+class ResumeIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    token: str = Field(min_length=10, max_length=200)
+
+
+@router.get("/session/link")
+async def resume_link(respondent: RespondentDep, settings: SettingsDep) -> dict:
+    """A private link that reopens this session in any browser (to finish, or to withdraw)."""
+    return {"resume_url": f"/?resume={sign(respondent.id, settings.secret_key)}"}
+
+
+@router.post("/session/resume", response_model=SessionOut)
+async def resume(body: ResumeIn, response: Response, session: SessionDep,
+                 settings: SettingsDep) -> SessionOut:
+    respondent_id = verify(body.token, settings.secret_key)
+    respondent = session.get(Respondent, respondent_id) if respondent_id else None
+    if respondent is None:
+        raise survey.SurveyError(404, "token: no survey session for this link")
+    response.set_cookie(RESPONDENT_COOKIE, body.token,
+                        max_age=settings.cookie_max_age_days * 86_400, httponly=True,
+                        samesite="lax", secure=settings.https, path="/")
+    return _session_out(session, respondent)
 
 
 @router.post("/session/withdraw")

@@ -76,8 +76,9 @@ def test_replay_page_draws_and_its_controls_work(server):
 
         track = frame.locator(".mantine-Slider-root").first
         box = track.bounding_box()
-        page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
-        scrubbed = slider_value(frame)
-        duration = first["duration_s"] + 1.0
-        assert scrubbed > paused_at and scrubbed >= 0.6 * duration
+        duration = float(frame.locator(".mantine-Slider-thumb").get_attribute("aria-valuemax"))
+        assert duration == pytest.approx(first["duration_s"] + 1.0, abs=0.2)
+        for fraction in (0.1, 0.9):  # scrubbing moves playback to where the bar is clicked
+            page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
+            assert slider_value(frame) == pytest.approx(fraction * duration, abs=0.15 * duration)
         browser.close()

@@ -85,3 +85,14 @@ def test_logs_are_json_lines():
                                None)
     entry = json.loads(JsonFormatter().format(record))
     assert entry["level"] == "warning" and entry["message"] == "database lost"
+
+
+def test_the_resume_link_reopens_the_session_elsewhere_and_can_withdraw(app, client):
+    complete(client)
+    link = client.get("/api/session/link").json()["resume_url"]
+    token = link.split("resume=", 1)[1]
+    elsewhere = TestClient(app)
+    assert elsewhere.post("/api/session/resume", json={"token": token}).json()["stage"] == "done"
+    assert elsewhere.post("/api/session/withdraw").json()["answers_deleted"] == 9
+    forged = TestClient(app).post("/api/session/resume", json={"token": token[:-4] + "0000"})
+    assert forged.status_code == 404
