@@ -39,6 +39,8 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(default=16_384, ge=1_024)
     cookie_max_age_days: int = Field(default=90, ge=1)
     https: bool = Field(default=False, description="Serve cookies with the Secure flag")
+    session_starts_per_minute: int = Field(
+        default=30, ge=1, description="New survey sessions one client address may start a minute")
     replays_after: Literal["answer", "end"] = Field(
         default="answer", description="Show the policies' replays after each answer, or at the end")
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Response, status
+from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend import survey
 from backend.api.deps import ItemsDep, OptionalRespondentDep, RespondentDep, SessionDep, SettingsDep
 from backend.cookies import RESPONDENT_COOKIE, sign, verify
 from backend.models import Respondent
+from backend.ratelimit import allow_session_start
 from backend.schemas import (
     AnswerIn,
     AnswerOut,
@@ -35,7 +36,8 @@ def _session_out(session, respondent: Respondent) -> SessionOut:
 
 @router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
              responses={409: {"description": "this browser already completed the survey"}})
-async def start_session(body: SessionStart, response: Response, session: SessionDep,
+async def start_session(body: SessionStart, request: Request, response: Response,
+                        session: SessionDep,
                   settings: SettingsDep, items: ItemsDep,
                   existing: OptionalRespondentDep) -> SessionOut:
     """Consent and start, or resume the session this browser already has."""
@@ -45,6 +47,11 @@ async def start_session(body: SessionStart, response: Response, session: Session
                                           "survey")
         response.status_code = status.HTTP_200_OK
         return _session_out(session, existing)
+    address = request.client.host if request.client else "unknown"
+    if not allow_session_start(session, address, settings.secret_key,
+                               settings.session_starts_per_minute):
+        raise survey.SurveyError(429, "session: too many new sessions from this address; try "
+                                      "again in a minute")
     respondent = survey.start(session, items, body.locale, body.participant_id)
     response.set_cookie(RESPONDENT_COOKIE, sign(respondent.id, settings.secret_key),
                         max_age=settings.cookie_max_age_days * 86_400, httponly=True,

@@ -20,6 +20,8 @@ from backend.settings import Settings
 POSTGRES_DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
 POSTGRES_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 TEST_SECRET = "test-secret-0123456789abcdef"
+LOOPBACK_SESSION_LIMIT = 100_000
+"""Every test client shares one address; the limit itself is tested with a small value."""
 
 
 @pytest.fixture(scope="session")
@@ -62,7 +64,8 @@ def settings(database_url, pictures, tmp_path) -> Settings:
     shutil.copytree(pictures, data)
     return Settings(environment="test", secret_key=TEST_SECRET, data_dir=data,
                     database_url=database_url,
-                    completion_redirect_url="https://panel.example/complete?cc=ABC")
+                    completion_redirect_url="https://panel.example/complete?cc=ABC",
+                    session_starts_per_minute=LOOPBACK_SESSION_LIMIT)
 
 
 @pytest.fixture

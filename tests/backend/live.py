@@ -65,6 +65,7 @@ class LiveServer:
 def server_env(settings) -> dict[str, str]:
     env = {"ENVIRONMENT": "test", "SECRET_KEY": settings.secret_key,
            "DATA_DIR": str(settings.data_dir), "DATABASE_URL": settings.resolved_database_url}
+    env["SESSION_STARTS_PER_MINUTE"] = str(settings.session_starts_per_minute)
     if settings.completion_redirect_url:
         env["COMPLETION_REDIRECT_URL"] = settings.completion_redirect_url
     return env

@@ -11,11 +11,11 @@ from backend.settings import ConfigurationError, Settings
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0004"
+    assert upgrade_to_head(engine) == head_revision() == "0005"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
-            "training_windows", "login_attempts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0004", "migrating twice is a no-op"
+            "training_windows", "login_attempts", "session_starts", "alembic_version"} <= tables
+    assert upgrade_to_head(engine) == "0005", "migrating twice is a no-op"
     engine.dispose()
 
 

@@ -96,3 +96,18 @@ def test_the_resume_link_reopens_the_session_elsewhere_and_can_withdraw(app, cli
     assert elsewhere.post("/api/session/withdraw").json()["answers_deleted"] == 9
     forged = TestClient(app).post("/api/session/resume", json={"token": token[:-4] + "0000"})
     assert forged.status_code == 404
+
+
+def test_new_sessions_are_rate_limited_per_address(settings):
+    from backend.app import create_app
+
+    limited = create_app(settings.model_copy(update={"session_starts_per_minute": 3}))
+    statuses = [TestClient(limited).post("/api/session", json={"consent": True}).status_code
+                for _ in range(4)]
+    assert statuses == [201, 201, 201, 429]
+    with limited.state.sessions() as session:
+        from backend.models import SessionStart
+
+        hashes = {row.address_hash for row in session.scalars(select(SessionStart))}
+    assert hashes and all(len(h) == 64 and "testclient" not in h for h in hashes)
+    limited.state.engine.dispose()

@@ -106,7 +106,7 @@ async def drive(port: int, respondents: int, surveys: int) -> tuple[list[float],
 
 def measure(name: str, url: str, data_dir: Path, args) -> None:
     env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
-           "DATABASE_URL": url}
+           "DATABASE_URL": url, "SESSION_STARTS_PER_MINUTE": "1000000"}  # one loopback address
     server = LiveServer(env, workers=args.workers).start()
     cpu_before = resource.getrusage(resource.RUSAGE_SELF)
     try:
