@@ -5,17 +5,16 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import plotly
 import viser
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
+from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.api import dashboard_routes, health, replay_routes, survey_routes
-from backend.api.dashboard_routes import OptionalResearcherDep, ResearcherDep
+from backend.api import dashboard_routes, health, pages, replay_routes, survey_routes
+from backend.api.pages import FRONTEND_DIR
 from backend.db import make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -24,9 +23,7 @@ from backend.settings import Settings, get_settings
 from backend.survey import SurveyError, survey_items
 from trainer.catalog import default_catalog
 
-FRONTEND_DIR = Path(__file__).resolve().parents[1] / "frontend"
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
-PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 REPLAY_CACHE = "public, max-age=86400"
 """Replay files never change once imported (a new import gets a new name)."""
 
@@ -113,32 +110,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.include_router(replay_routes.router)
     app.include_router(dashboard_routes.router)
 
-    @app.get("/dashboard", include_in_schema=False)
-    async def dashboard_page(researcher: OptionalResearcherDep) -> Response:
-        if researcher is None:
-            return RedirectResponse("/dashboard/login", status_code=303)
-        return FileResponse(FRONTEND_DIR / "dashboard.html", media_type="text/html")
-
-    @app.get("/dashboard/login", include_in_schema=False)
-    async def login_page() -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "login.html", media_type="text/html")
-
-    @app.get("/vendor/plotly.min.js", include_in_schema=False)
-    async def plotly_js(_: ResearcherDep) -> FileResponse:
-        return FileResponse(PLOTLY_JS, media_type="text/javascript",
-                            headers={"Cache-Control": "private, max-age=86400"})
-
-    @app.get("/", include_in_schema=False)
-    async def index() -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "index.html", media_type="text/html")
-
-    @app.get("/replays", include_in_schema=False)
-    async def replay_list_page() -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "replays.html", media_type="text/html")
-
-    @app.get("/replay/{replay_id}", include_in_schema=False)
-    async def replay_page(replay_id: int) -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "replay.html", media_type="text/html")
+    app.include_router(pages.router)
 
     settings.replays_dir.mkdir(parents=True, exist_ok=True)
     app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
