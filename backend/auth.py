@@ -38,7 +38,7 @@ def researcher_from_cookie(session: Session, value: str | None, secret: str) -> 
     if not value or "." not in value:
         return None
     payload, _, mac = value.rpartition(".")
-    if not hmac.compare_digest(mac, _mac(secret, payload)):
+    if not hmac.compare_digest(mac.encode(), _mac(secret, payload).encode()):
         return None
     researcher_id, _, issued = payload.partition(":")
     if not (researcher_id.isdigit() and issued.isdigit()):

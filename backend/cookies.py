@@ -22,4 +22,5 @@ def verify(value: str | None, secret: str) -> str | None:
         return None
     respondent_id, _, mac = value.partition(".")
     expected = hmac.new(secret.encode(), respondent_id.encode(), hashlib.sha256).hexdigest()
-    return respondent_id if hmac.compare_digest(mac, expected) else None
+    # bytes: compare_digest refuses non-ASCII str, and a cookie may hold anything
+    return respondent_id if hmac.compare_digest(mac.encode(), expected.encode()) else None

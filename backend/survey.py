@@ -75,10 +75,9 @@ def start(session: Session, items: dict[str, Item], locale: str,
 
 
 def answered(session: Session, respondent: Respondent) -> dict[str, str]:
-    """scenario -> chosen option for everything this respondent answered (one query)."""
-    rows = session.execute(select(Answer.scenario_id, Answer.option_id).where(
-        Answer.respondent_id == respondent.id))
-    return dict(rows.tuples().all())
+    """scenario -> chosen option for everything this respondent answered (loaded with the
+    respondent; the collection is refreshed after each stored answer)."""
+    return {a.scenario_id: a.option_id for a in respondent.answers}
 
 
 def answered_ids(session: Session, respondent: Respondent) -> list[str]:
@@ -135,7 +134,7 @@ def record_answer(session: Session, respondent: Respondent, items: dict[str, Ite
     answer = Answer(respondent_id=respondent.id, scenario_id=scenario_id, option_id=option_id,
                     outcome=option.outcome, position=respondent.item_order.index(scenario_id),
                     time_to_answer_ms=time_ms)
-    session.add(answer)
+    respondent.answers.append(answer)
     if item.attention_check:
         respondent.attention_passed = option_id == ATTENTION_CORRECT
     if len(done) + 1 == len(respondent.item_order):

@@ -12,7 +12,7 @@ from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, joinedload
 
 from backend.cookies import RESPONDENT_COOKIE, verify
 from backend.models import Respondent
@@ -43,7 +43,8 @@ async def optional_respondent(request: Request, session: SessionDep,
     respondent_id = verify(request.cookies.get(RESPONDENT_COOKIE), settings.secret_key)
     if respondent_id is None:
         return None
-    return session.get(Respondent, respondent_id)
+    # the answers come in the same round trip: nearly every survey request needs them
+    return session.get(Respondent, respondent_id, options=[joinedload(Respondent.answers)])
 
 
 async def current_respondent(respondent: Annotated[Respondent | None, Depends(optional_respondent)]

@@ -111,3 +111,9 @@ def test_new_sessions_are_rate_limited_per_address(settings):
         hashes = {row.address_hash for row in session.scalars(select(SessionStart))}
     assert hashes and all(len(h) == 64 and "testclient" not in h for h in hashes)
     limited.state.engine.dispose()
+
+
+def test_cookies_and_tokens_with_any_characters_are_refused_cleanly(client):
+    assert client.post("/api/session/resume", json={"token": "é" * 20}).status_code == 404
+    client.cookies.set("dl_researcher", "1:2.not-a-mac")
+    assert client.get("/api/agreement").status_code == 401
