@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Query
+from fastapi import Path as FastPath
 from pydantic import BaseModel
 from sqlalchemy import select
 
@@ -14,6 +15,8 @@ from backend.survey import SurveyError, answered
 from trainer.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["replays"])
+MAX_ID = 2**31 - 1
+"""Ids are 32-bit integers in every database we support; larger ones are refused with 422."""
 
 POLICY_NAMES = {"rawlsian": {"en": "Rawlsian DQN", "zh": "罗尔斯式DQN"},
                 "dqn": {"en": "Baseline DQN", "zh": "基线DQN"}}
@@ -98,7 +101,8 @@ async def list_replays(session: SessionDep, scenario: str | None = Query(None, m
 
 
 @router.get("/replays/{replay_id}", response_model=ReplayOut)
-async def one_replay(replay_id: int, session: SessionDep) -> ReplayOut:
+async def one_replay(session: SessionDep,
+                     replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
     replay = session.get(Replay, replay_id)
     if replay is None:
         raise SurveyError(404, f"replay_id: no replay {replay_id}")

@@ -43,7 +43,7 @@ def test_generated_requests_never_crash_the_server(api_schema):
 
         @given(operation.as_strategy())
         @settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None,
-                  suppress_health_check=list(HealthCheck), database=None)
+                  suppress_health_check=list(HealthCheck), database=None, derandomize=True)
         def exercise(case) -> None:
             response = case.call()
             case.validate_response(response, checks=[not_a_server_error, four_hundreds_say_why])

@@ -117,3 +117,8 @@ def test_cookies_and_tokens_with_any_characters_are_refused_cleanly(client):
     assert client.post("/api/session/resume", json={"token": "é" * 20}).status_code == 404
     client.cookies.set("dl_researcher", "1:2.not-a-mac")
     assert client.get("/api/agreement").status_code == 401
+
+
+def test_ids_beyond_the_database_range_are_a_422(client):
+    response = client.get("/api/replays/9223372036854775808")
+    assert response.status_code == 422 and "replay_id" in response.json()["detail"]
