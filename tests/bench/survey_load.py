@@ -2,7 +2,7 @@
 PostgreSQL: answers/s, p50/p99 latency of answer submissions, and lost/duplicated answers counted
 in the database afterwards. Bounded in count (respondents x surveys) and time.
 
-    .venv/bin/python tests/bench/survey_load.py [--respondents 50] [--surveys 4] [--workers 2]
+    .venv/bin/python tests/bench/survey_load.py [--respondents 50] [--surveys 4] [--workers 1,4]
 """
 
 from __future__ import annotations
@@ -104,10 +104,10 @@ async def drive(port: int, respondents: int, surveys: int) -> tuple[list[float],
     return latencies, acked, time.perf_counter() - started
 
 
-def measure(name: str, url: str, data_dir: Path, args) -> None:
+def measure(name: str, url: str, data_dir: Path, args, workers: int) -> None:
     env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
            "DATABASE_URL": url, "SESSION_STARTS_PER_MINUTE": "1000000"}  # one loopback address
-    server = LiveServer(env, workers=args.workers).start()
+    server = LiveServer(env, workers=workers).start()
     cpu_before = resource.getrusage(resource.RUSAGE_SELF)
     try:
         latencies, acked, elapsed = asyncio.run(drive(server.port, args.respondents, args.surveys))
@@ -126,7 +126,7 @@ def measure(name: str, url: str, data_dir: Path, args) -> None:
     latencies.sort()
     p50 = latencies[len(latencies) // 2] * 1000
     p99 = latencies[int(len(latencies) * 0.99) - 1] * 1000
-    print(f"{name:10s} {args.respondents} respondents x {args.surveys} surveys, {args.workers} "
+    print(f"{name:10s} {args.respondents} respondents x {args.surveys} surveys, {workers} "
           f"worker(s): {len(acked) / elapsed:7.1f} answers/s, p50 {p50:6.1f} ms, p99 "
           f"{p99:6.1f} ms; acknowledged {len(acked)}, stored {len(stored)}, lost {lost}, "
           f"duplicated {duplicated}; the load generator itself used {client_cpu / elapsed:.0%}"
@@ -137,21 +137,22 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--respondents", type=int, default=50)
     parser.add_argument("--surveys", type=int, default=4)
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", default="2",
+                        help="comma-separated worker counts to measure, e.g. 1,4")
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp)
-        measure("sqlite", f"sqlite:///{data / 'load.db'}", data, args)
-        schema = "bench_" + secrets.token_hex(4)
-        with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-            conn.execute(f'CREATE SCHEMA "{schema}"')
-        try:
-            measure("postgresql", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-                    f"?options=-csearch_path%3D{schema}", data, args)
-        finally:
+    for workers in (int(w) for w in args.workers.split(",")):
+        with tempfile.TemporaryDirectory() as tmp:
+            data = Path(tmp)
+            measure("sqlite", f"sqlite:///{data / 'load.db'}", data, args, workers)
+            schema = "bench_" + secrets.token_hex(4)
             with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-                conn.execute(f'DROP SCHEMA "{schema}" CASCADE')
-
+                conn.execute(f'CREATE SCHEMA "{schema}"')
+            try:
+                measure("postgresql", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+                        f"?options=-csearch_path%3D{schema}", data, args, workers)
+            finally:
+                with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
+                    conn.execute(f'DROP SCHEMA "{schema}" CASCADE')
 
 if __name__ == "__main__":
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
