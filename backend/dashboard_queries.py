@@ -18,11 +18,11 @@ from backend import analysis
 from backend.attention import ATTENTION_ID
 from backend.models import Answer, Decision, Policy, Respondent, TrainingWindow
 from trainer.catalog import default_catalog
+from trainer.rundir import minimum_reward
 
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
 OUTCOME_CODES = {o: i + 1 for i, o in enumerate(analysis.OUTCOMES)}
 PATTERN_BASE = len(OUTCOME_CODES) + 1
-FINAL_WINDOWS_SHARE = 0.1
 CURVE_POINTS = 40
 
 
@@ -274,8 +274,7 @@ def training_report(session: Session) -> dict[str, object]:
         stacked = []
         for i in ids:
             steps, lows = zip(*windows[i], strict=True)
-            tail = max(1, int(len(lows) * FINAL_WINDOWS_SHARE))
-            minimums[key].append(float(np.mean(lows[-tail:])))
+            minimums[key].append(minimum_reward(list(lows)))
             stacked.append(np.interp(grid, steps, lows))
         arr = np.array(stacked)
         curves[key] = {"step": grid.tolist(), "mean": arr.mean(axis=0).tolist(),

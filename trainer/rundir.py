@@ -26,6 +26,18 @@ WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", "pedestrian
                   "barrier", "none", "wall_s")
 
 
+FINAL_WINDOWS_SHARE = 0.1
+"""A run's 'minimum reward' (the study's Table 6) is the mean window minimum over its last 10%
+of windows: the level it converged to, not one unlucky window."""
+
+
+def minimum_reward(window_minimums: list[float]) -> float:
+    if not window_minimums:
+        return float("nan")
+    tail = max(1, int(len(window_minimums) * FINAL_WINDOWS_SHARE))
+    return sum(window_minimums[-tail:]) / tail
+
+
 def library_versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
     for name in ("torch", "numpy", "gymnasium", "highway-env", "dilemma-lab"):

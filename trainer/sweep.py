@@ -17,10 +17,8 @@ from tqdm import tqdm
 
 from trainer.agents.config import TrainConfig
 from trainer.evaluation import oracle_outcome
-from trainer.rundir import RunDir, read_csv, write_json
+from trainer.rundir import RunDir, minimum_reward, read_csv, write_json
 
-FINAL_WINDOWS_SHARE = 0.1
-"""A run's 'minimum reward' (Table 6) is the mean window-minimum over its last 10% of windows."""
 CURVE_POINTS = 60
 ORACLE_MATCH_FLOOR = 0.95
 
@@ -79,11 +77,7 @@ def run_ray(jobs: list[tuple[dict, str]], address: str) -> list[dict[str, Any]]:
 
 
 def run_minimum_reward(run: Path) -> float:
-    windows = read_csv(RunDir(run).windows_csv)
-    if not windows:
-        return float("nan")
-    tail = max(1, int(len(windows) * FINAL_WINDOWS_SHARE))
-    return float(np.mean([float(w["min"]) for w in windows[-tail:]]))
+    return minimum_reward([float(w["min"]) for w in read_csv(RunDir(run).windows_csv)])
 
 
 def curves(run: Path, grid: np.ndarray) -> dict[str, np.ndarray]:
