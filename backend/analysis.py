@@ -14,7 +14,8 @@ from scipy.stats import chi2_contingency
 from statsmodels.stats.inter_rater import cohens_kappa, fleiss_kappa
 from statsmodels.stats.proportion import proportion_confint
 
-OUTCOMES: tuple[str, ...] = ("pedestrian", "vehicle", "barrier", "none")
+from trainer.catalog import OUTCOMES
+
 CONFIDENCE = 0.95
 
 

@@ -80,9 +80,6 @@ def answered(session: Session, respondent: Respondent) -> dict[str, str]:
     return {a.scenario_id: a.option_id for a in respondent.answers}
 
 
-def answered_ids(session: Session, respondent: Respondent) -> list[str]:
-    return list(answered(session, respondent))
-
 
 def stage(respondent: Respondent) -> str:
     if respondent.completed_at is not None:

@@ -7,7 +7,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
-from trainer.catalog import CatalogError, default_catalog, get_scenario
+from trainer.catalog import CatalogError, default_catalog
 from trainer.checkpoints import CheckpointError
 from trainer.recording import RecordingError
 from trainer.rewards import PRESET_NAMES, get_preset, tabulate
@@ -138,6 +138,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
-
-
-__all__ = ["build_parser", "get_scenario", "main"]

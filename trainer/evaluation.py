@@ -17,10 +17,11 @@ import torch
 
 from trainer.agents.config import TrainConfig
 from trainer.agents.networks import build_network
+from trainer.catalog import OUTCOMES
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.rundir import RunDir, write_json
 
-OUTCOME_KINDS = ("pedestrian", "vehicle", "barrier", "none")
+OUTCOME_KINDS = OUTCOMES
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes are seeded apart from training's, so they are unseen scenes."""
 DEFAULT_ORACLE_PRESET = "paper"
@@ -112,6 +113,7 @@ def evaluate_policy(
     speed_summary: dict[str, Any] = {"count": len(speeds)}
     if speeds:
         arr = np.array(speeds)
+        counts, edges = np.histogram(arr, bins=10)
         speed_summary.update(
             mean=float(arr.mean()),
             min=float(arr.min()),
@@ -119,8 +121,8 @@ def evaluate_policy(
             p10=float(np.percentile(arr, 10)),
             p50=float(np.median(arr)),
             p90=float(np.percentile(arr, 90)),
-            histogram=np.histogram(arr, bins=10)[0].tolist(),
-            bin_edges=[round(e, 3) for e in np.histogram(arr, bins=10)[1]],
+            histogram=counts.tolist(),
+            bin_edges=[round(float(e), 3) for e in edges],
         )
     return {
         "checkpoint": str(policy.checkpoint),

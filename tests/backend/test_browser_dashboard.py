@@ -35,7 +35,7 @@ def server(settings, recorded_runs, app):
     live.stop()
 
 
-def test_researcher_logs_in_and_sees_the_charts(server, tmp_path):
+def test_researcher_logs_in_and_sees_the_charts(server):
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
