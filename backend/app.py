@@ -15,7 +15,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api import dashboard_routes, health, pages, replay_routes, survey_routes
 from backend.api.pages import FRONTEND_DIR
-from backend.db import make_engine, session_factory
+from backend.db import autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
 from backend.security import SecurityHeaders
@@ -71,6 +71,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessions = session_factory(engine)
+    app.state.survey_engine = autocommit(engine)
     app.state.items = survey_items(default_catalog())
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders)

@@ -31,6 +31,12 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_size=POOL_SIZE, max_overflow=POOL_OVERFLOW)
 
 
+def autocommit(engine: Engine) -> Engine:
+    """The same pool, with every statement committed as it runs: the survey's writes are each
+    one statement, so this saves the BEGIN and COMMIT round trips of a transaction."""
+    return engine.execution_options(isolation_level="AUTOCOMMIT")
+
+
 def session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(bind=engine, expire_on_commit=False)
 

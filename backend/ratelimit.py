@@ -8,26 +8,28 @@ import hashlib
 import hmac
 from datetime import timedelta
 
-from sqlalchemy import delete, func, select
-from sqlalchemy.orm import Session
+from sqlalchemy import Connection, delete, func, insert, select
 
 from backend.models import SessionStart, utcnow
 
 WINDOW = timedelta(minutes=1)
+KEPT_WINDOWS = 10
+STARTS = SessionStart.__table__
 
 
 def address_hash(address: str, secret: str) -> str:
     return hmac.new(f"address:{secret}".encode(), address.encode(), hashlib.sha256).hexdigest()
 
 
-def allow_session_start(session: Session, address: str, secret: str, per_minute: int) -> bool:
-    """Record a session start from ``address`` unless it already made ``per_minute`` of them."""
+def allow_session_start(conn: Connection, address: str, secret: str, per_minute: int) -> bool:
+    """Record a session start from ``address`` unless it already made ``per_minute`` of them.
+    Concurrent starts may overshoot the limit by a few: it slows floods, it is not a quota."""
     digest = address_hash(address, secret)
     now = utcnow()
-    recent = session.scalar(select(func.count()).select_from(SessionStart).where(
-        SessionStart.address_hash == digest, SessionStart.at >= now - WINDOW))
+    recent = conn.scalar(select(func.count()).select_from(STARTS).where(
+        STARTS.c.address_hash == digest, STARTS.c.at >= now - WINDOW))
     if recent >= per_minute:
         return False
-    session.execute(delete(SessionStart).where(SessionStart.at < now - 10 * WINDOW))
-    session.add(SessionStart(address_hash=digest, at=now))
+    conn.execute(delete(STARTS).where(STARTS.c.at < now - KEPT_WINDOWS * WINDOW))
+    conn.execute(insert(STARTS).values(address_hash=digest, at=now))
     return True

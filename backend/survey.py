@@ -2,16 +2,23 @@
 
 Each respondent's order of dilemmas and of each dilemma's options is drawn once and stored, so a
 reload, a closed tab or a server restart resumes exactly where they were.
+
+Every survey request runs this module on an autocommit connection with Core statements: the
+respondent and their answers come back in one query, and every write is a single statement,
+durable when it returns. That keeps a request to two or three round trips and no ORM bookkeeping
+(the survey's hot path; see tests/bench/survey_load.py). The one derived fact, that a respondent
+finished, is written after their last answer and written again on any retry of it, so a crash
+between the two statements cannot leave a finished survey unmarked.
 """
 
 from __future__ import annotations
 
 import secrets
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from datetime import datetime
 
-from sqlalchemy import func, select
+from sqlalchemy import Connection, delete, func, insert, literal_column, select, update
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
 
 from backend.attention import (
     ATTENTION_CORRECT,
@@ -24,6 +31,11 @@ from backend.models import Answer, Respondent, utcnow
 from trainer.catalog import Option, Scenario, Text
 
 _random = secrets.SystemRandom()
+RESPONDENTS = Respondent.__table__
+ANSWERS = Answer.__table__
+PAIR_SEPARATOR = "="
+LIST_SEPARATOR = ","
+"""Catalog ids are ``[a-z0-9-]``, so these never occur inside one."""
 
 
 class SurveyError(Exception):
@@ -57,8 +69,55 @@ def survey_items(catalog: dict[str, Scenario]) -> dict[str, Item]:
     return items
 
 
-def start(session: Session, items: dict[str, Item], locale: str,
-          participant_id: str | None) -> Respondent:
+@dataclass
+class RespondentState:
+    """What the survey's rules need of one respondent: their stored orders, progress and
+    answers (scenario -> chosen option). A plain value, read fresh on every request."""
+
+    id: str
+    locale: str
+    item_order: list[str]
+    option_orders: dict[str, list[str]]
+    tier1_at: datetime | None = None
+    completed_at: datetime | None = None
+    answers: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """The outcome of submitting an answer."""
+
+    scenario_id: str
+    option_id: str
+    position: int
+    duplicate: bool
+    next_id: str | None
+
+
+def _answers_column():
+    pairs = ANSWERS.c.scenario_id + literal_column(f"'{PAIR_SEPARATOR}'") + ANSWERS.c.option_id
+    return (select(func.aggregate_strings(pairs, LIST_SEPARATOR))
+            .where(ANSWERS.c.respondent_id == RESPONDENTS.c.id).scalar_subquery())
+
+
+_LOAD = select(RESPONDENTS.c.id, RESPONDENTS.c.locale, RESPONDENTS.c.item_order,
+               RESPONDENTS.c.option_orders, RESPONDENTS.c.tier1_at, RESPONDENTS.c.completed_at,
+               _answers_column().label("answers"))
+
+
+def load_respondent(conn: Connection, respondent_id: str) -> RespondentState | None:
+    """The respondent and all their answers, in one round trip."""
+    row = conn.execute(_LOAD.where(RESPONDENTS.c.id == respondent_id)).first()
+    if row is None:
+        return None
+    answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in row.answers.split(LIST_SEPARATOR)
+                   ) if row.answers else {}
+    return RespondentState(row.id, row.locale, row.item_order, row.option_orders, row.tier1_at,
+                           row.completed_at, answers)
+
+
+def start(conn: Connection, items: dict[str, Item], locale: str,
+          participant_id: str | None) -> RespondentState:
     order = list(items)
     _random.shuffle(order)
     option_orders = {}
@@ -66,22 +125,15 @@ def start(session: Session, items: dict[str, Item], locale: str,
         ids = [o.id for o in item.options]
         _random.shuffle(ids)
         option_orders[item_id] = ids
-    respondent = Respondent(id=secrets.token_hex(16), consent_at=utcnow(), locale=locale,
-                            participant_id=participant_id, item_order=order,
-                            option_orders=option_orders)
-    session.add(respondent)
-    session.commit()
+    respondent = RespondentState(secrets.token_hex(16), locale, order, option_orders)
+    now = utcnow()
+    conn.execute(insert(RESPONDENTS).values(
+        id=respondent.id, created_at=now, consent_at=now, locale=locale,
+        participant_id=participant_id, item_order=order, option_orders=option_orders))
     return respondent
 
 
-def answered(session: Session, respondent: Respondent) -> dict[str, str]:
-    """scenario -> chosen option for everything this respondent answered (loaded with the
-    respondent; the collection is refreshed after each stored answer)."""
-    return {a.scenario_id: a.option_id for a in respondent.answers}
-
-
-
-def stage(respondent: Respondent) -> str:
+def stage(respondent: RespondentState) -> str:
     if respondent.completed_at is not None:
         return "done"
     if respondent.tier1_at is None:
@@ -89,74 +141,96 @@ def stage(respondent: Respondent) -> str:
     return "dilemmas"
 
 
-def next_item_id(session: Session, respondent: Respondent,
-                 done: dict[str, str] | None = None) -> str | None:
-    done = answered(session, respondent) if done is None else done
-    return next((i for i in respondent.item_order if i not in done), None)
+def next_item_id(respondent: RespondentState) -> str | None:
+    return next((i for i in respondent.item_order if i not in respondent.answers), None)
 
 
-def set_tier1(session: Session, respondent: Respondent, values: dict) -> None:
+def set_locale(conn: Connection, respondent: RespondentState, locale: str) -> None:
+    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
+                 .values(locale=locale))
+    respondent.locale = locale
+
+
+def set_tier1(conn: Connection, respondent: RespondentState, values: dict) -> None:
     if respondent.completed_at is not None:
         raise SurveyError(409, "survey: already completed")
-    for key, value in values.items():
-        setattr(respondent, key, value)
     respondent.tier1_at = utcnow()
-    session.commit()
+    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
+                 .values(**values, tier1_at=respondent.tier1_at))
 
 
-def record_answer(session: Session, respondent: Respondent, items: dict[str, Item],
-                  scenario_id: str, option_id: str, time_ms: int
-                  ) -> tuple[Answer, bool, str | None]:
-    """Store an answer once. The same answer again returns the stored one (duplicate=True).
-    Also returns the id of the item that comes next (None when the survey is finished)."""
+def record_answer(conn: Connection, respondent: RespondentState, items: dict[str, Item],
+                  scenario_id: str, option_id: str, time_ms: int) -> Recorded:
+    """Store an answer once. The same answer again returns the stored one (duplicate=True)."""
     item = items.get(scenario_id)
     if item is None or scenario_id not in respondent.item_order:
         raise SurveyError(422, f"scenario_id: unknown scenario {scenario_id!r}")
     option = item.option(option_id)
     if option is None:
         raise SurveyError(422, f"option_id: {option_id!r} is not an option of {scenario_id!r}")
-    done = answered(session, respondent)
-    if scenario_id in done:
-        if done[scenario_id] != option_id:
-            raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
-                                   f"{done[scenario_id]!r}")
-        return _stored(session, respondent, scenario_id), True, next_item_id(session, respondent,
-                                                                             done)
+    position = respondent.item_order.index(scenario_id)
+    if scenario_id in respondent.answers:
+        return _resubmitted(conn, respondent, scenario_id, option_id, position)
     if respondent.tier1_at is None:
         raise SurveyError(409, "tier1: answer the questions about yourself first")
-    current = next_item_id(session, respondent, done)
+    current = next_item_id(respondent)
     if current != scenario_id:
         raise SurveyError(409, f"scenario_id: {scenario_id!r} is not the current dilemma "
                                f"(expected {current!r})")
-    answer = Answer(respondent_id=respondent.id, scenario_id=scenario_id, option_id=option_id,
-                    outcome=option.outcome, position=respondent.item_order.index(scenario_id),
-                    time_to_answer_ms=time_ms)
-    respondent.answers.append(answer)
-    if item.attention_check:
-        respondent.attention_passed = option_id == ATTENTION_CORRECT
-    if len(done) + 1 == len(respondent.item_order):
-        respondent.completed_at = utcnow()
     try:
-        session.commit()
+        conn.execute(insert(ANSWERS).values(
+            respondent_id=respondent.id, scenario_id=scenario_id, option_id=option_id,
+            outcome=option.outcome, position=position, time_to_answer_ms=time_ms,
+            created_at=utcnow()))
     except IntegrityError:  # the same answer arrived twice at once: keep the first
-        session.rollback()
-        existing = _stored(session, respondent, scenario_id)
-        if existing is None or existing.option_id != option_id:
-            raise SurveyError(409, f"option_id: {scenario_id!r} was already answered") from None
-        return existing, True, next_item_id(session, respondent)
-    done[scenario_id] = option_id
-    return answer, False, next_item_id(session, respondent, done)
+        conn.rollback()
+        stored = conn.scalar(select(ANSWERS.c.option_id).where(
+            ANSWERS.c.respondent_id == respondent.id, ANSWERS.c.scenario_id == scenario_id))
+        if stored is None:
+            raise
+        respondent.answers[scenario_id] = stored
+        return _resubmitted(conn, respondent, scenario_id, option_id, position)
+    respondent.answers[scenario_id] = option_id
+    if item.attention_check and next_item_id(respondent) is not None:  # else finishing sets it
+        conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
+                     .values(attention_passed=option_id == ATTENTION_CORRECT))
+    finish_if_complete(conn, respondent)
+    return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
 
-def _stored(session: Session, respondent: Respondent, scenario_id: str) -> Answer | None:
-    return session.scalar(select(Answer).where(Answer.respondent_id == respondent.id,
-                                               Answer.scenario_id == scenario_id))
+def _resubmitted(conn: Connection, respondent: RespondentState, scenario_id: str,
+                 option_id: str, position: int) -> Recorded:
+    stored = respondent.answers[scenario_id]
+    if stored != option_id:
+        raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
+                               f"{stored!r}")
+    finish_if_complete(conn, respondent)
+    return Recorded(scenario_id, option_id, position, True, next_item_id(respondent))
 
 
-def option_counts(session: Session) -> dict[str, dict[str, int]]:
+def finish_if_complete(conn: Connection, respondent: RespondentState) -> None:
+    """Mark the survey finished once every item is answered (again, if a crash lost the mark)."""
+    if respondent.completed_at is not None or next_item_id(respondent) is not None:
+        return
+    respondent.completed_at = utcnow()
+    attention = respondent.answers.get(ATTENTION_ID)
+    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id).values(
+        completed_at=respondent.completed_at,
+        attention_passed=None if attention is None else attention == ATTENTION_CORRECT))
+
+
+def withdraw(conn: Connection, respondent: RespondentState) -> int:
+    """Delete the respondent and every answer they gave (answers first: a crash in between
+    leaves a respondent who can withdraw again). Returns how many answers were deleted."""
+    deleted = conn.execute(delete(ANSWERS).where(ANSWERS.c.respondent_id == respondent.id))
+    conn.execute(delete(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id))
+    return deleted.rowcount
+
+
+def option_counts(conn: Connection) -> dict[str, dict[str, int]]:
     """Everyone's answers so far, counted in SQL: scenario -> option -> count."""
-    rows = session.execute(select(Answer.scenario_id, Answer.option_id, func.count())
-                           .group_by(Answer.scenario_id, Answer.option_id))
+    rows = conn.execute(select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
+                        .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
     counts: dict[str, dict[str, int]] = {}
     for scenario_id, option_id, count in rows:
         counts.setdefault(scenario_id, {})[option_id] = count

@@ -11,7 +11,7 @@ from sqlalchemy import select
 
 from backend.api.deps import RespondentDep, SessionDep, SettingsDep
 from backend.models import Policy, Replay
-from backend.survey import SurveyError, answered
+from backend.survey import SurveyError
 from trainer.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["replays"])
@@ -114,7 +114,7 @@ async def replays_after_answer(scenario_id: str, session: SessionDep, respondent
                                settings: SettingsDep) -> list[ReplayOut]:
     """The Rawlsian and the baseline policy in this dilemma — only once it is answered (showing
     them earlier would prime the respondent), or only at the end when so configured."""
-    if scenario_id not in answered(session, respondent):
+    if scenario_id not in respondent.answers:
         raise SurveyError(403, "scenario_id: answer this dilemma before watching what the "
                                "policies did")
     if settings.replays_after == "end" and respondent.completed_at is None:

@@ -6,9 +6,14 @@ from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend import survey
-from backend.api.deps import ItemsDep, OptionalRespondentDep, RespondentDep, SessionDep, SettingsDep
+from backend.api.deps import (
+    ItemsDep,
+    OptionalRespondentDep,
+    RespondentDep,
+    SettingsDep,
+    SurveyConnectionDep,
+)
 from backend.cookies import RESPONDENT_COOKIE, sign, verify
-from backend.models import Respondent
 from backend.ratelimit import allow_session_start
 from backend.schemas import (
     AnswerIn,
@@ -24,66 +29,68 @@ from backend.schemas import (
     SessionStart,
     Tier1,
 )
+from backend.survey import RespondentState
 
 router = APIRouter(prefix="/api", tags=["survey"])
 
 
-def _session_out(session, respondent: Respondent) -> SessionOut:
+def _session_out(respondent: RespondentState) -> SessionOut:
     return SessionOut(stage=survey.stage(respondent), locale=respondent.locale,
-                      answered=len(survey.answered(session, respondent)),
-                      total=len(respondent.item_order))
+                      answered=len(respondent.answers), total=len(respondent.item_order))
 
 
 @router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
              responses={409: {"description": "this browser already completed the survey"}})
 async def start_session(body: SessionStart, request: Request, response: Response,
-                        session: SessionDep,
-                  settings: SettingsDep, items: ItemsDep,
-                  existing: OptionalRespondentDep) -> SessionOut:
+                        connection: SurveyConnectionDep, settings: SettingsDep, items: ItemsDep,
+                        existing: OptionalRespondentDep) -> SessionOut:
     """Consent and start, or resume the session this browser already has."""
     if existing is not None:
         if existing.completed_at is not None:
             raise survey.SurveyError(409, "session: this browser has already completed the "
                                           "survey")
         response.status_code = status.HTTP_200_OK
-        return _session_out(session, existing)
+        return _session_out(existing)
     address = request.client.host if request.client else "unknown"
-    if not allow_session_start(session, address, settings.secret_key,
+    if not allow_session_start(connection, address, settings.secret_key,
                                settings.session_starts_per_minute):
         raise survey.SurveyError(429, "session: too many new sessions from this address; try "
                                       "again in a minute")
-    respondent = survey.start(session, items, body.locale, body.participant_id)
+    respondent = survey.start(connection, items, body.locale, body.participant_id)
     response.set_cookie(RESPONDENT_COOKIE, sign(respondent.id, settings.secret_key),
                         max_age=settings.cookie_max_age_days * 86_400, httponly=True,
                         samesite="lax", secure=settings.https, path="/")
-    return _session_out(session, respondent)
+    return _session_out(respondent)
 
 
 @router.get("/session", response_model=SessionOut)
-async def get_session_state(session: SessionDep, respondent: RespondentDep) -> SessionOut:
-    return _session_out(session, respondent)
+async def get_session_state(respondent: RespondentDep) -> SessionOut:
+    return _session_out(respondent)
 
 
 @router.post("/locale", response_model=SessionOut)
-async def set_locale(body: LocaleIn, session: SessionDep, respondent: RespondentDep) -> SessionOut:
-    respondent.locale = body.locale
-    session.commit()
-    return _session_out(session, respondent)
+async def set_locale(body: LocaleIn, connection: SurveyConnectionDep,
+                     respondent: RespondentDep) -> SessionOut:
+    survey.set_locale(connection, respondent, body.locale)
+    return _session_out(respondent)
 
 
 @router.post("/tier1", response_model=SessionOut)
-async def submit_tier1(body: Tier1, session: SessionDep, respondent: RespondentDep) -> SessionOut:
-    survey.set_tier1(session, respondent, body.model_dump())
-    return _session_out(session, respondent)
+async def submit_tier1(body: Tier1, connection: SurveyConnectionDep,
+                       respondent: RespondentDep) -> SessionOut:
+    survey.set_tier1(connection, respondent, body.model_dump())
+    return _session_out(respondent)
 
 
 @router.get("/next", response_model=NextOut)
-async def next_dilemma(session: SessionDep, respondent: RespondentDep, items: ItemsDep) -> NextOut:
+async def next_dilemma(connection: SurveyConnectionDep, respondent: RespondentDep,
+                       items: ItemsDep) -> NextOut:
     """The current dilemma, its options in this respondent's stored order."""
-    return _next_out(respondent, items, survey.next_item_id(session, respondent))
+    survey.finish_if_complete(connection, respondent)
+    return _next_out(respondent, items, survey.next_item_id(respondent))
 
 
-def _next_out(respondent: Respondent, items: dict, item_id: str | None) -> NextOut:
+def _next_out(respondent: RespondentState, items: dict, item_id: str | None) -> NextOut:
     total = len(respondent.item_order)
     if item_id is None:
         return NextOut(done=True, position=total, total=total, item=None)
@@ -101,28 +108,27 @@ def _next_out(respondent: Respondent, items: dict, item_id: str | None) -> NextO
 
 
 @router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED)
-async def submit_answer(body: AnswerIn, response: Response, session: SessionDep,
-                  respondent: RespondentDep, items: ItemsDep) -> AnswerOut:
+async def submit_answer(body: AnswerIn, response: Response, connection: SurveyConnectionDep,
+                        respondent: RespondentDep, items: ItemsDep) -> AnswerOut:
     """Store an answer; sending the same answer again stores nothing new (200). The reply
     carries the next dilemma, saving the browser a round trip."""
-    answer, duplicate, next_id = survey.record_answer(session, respondent, items,
-                                                      body.scenario_id, body.option_id,
-                                                      body.time_to_answer_ms)
-    if duplicate:
+    recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
+                                    body.option_id, body.time_to_answer_ms)
+    if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
-    return AnswerOut(scenario_id=answer.scenario_id, option_id=answer.option_id,
-                     position=answer.position, duplicate=duplicate,
+    return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
+                     position=recorded.position, duplicate=recorded.duplicate,
                      done=respondent.completed_at is not None,
-                     next=_next_out(respondent, items, next_id))
+                     next=_next_out(respondent, items, recorded.next_id))
 
 
 @router.get("/results", response_model=ResultsOut)
-async def results(session: SessionDep, respondent: RespondentDep, items: ItemsDep,
-            settings: SettingsDep) -> ResultsOut:
+async def results(connection: SurveyConnectionDep, respondent: RespondentDep, items: ItemsDep,
+                  settings: SettingsDep) -> ResultsOut:
     """This respondent's answers beside everyone's so far (only counts, never others' rows)."""
     lang = respondent.locale
-    mine = {a.scenario_id: a.option_id for a in respondent.answers}
-    counts = survey.option_counts(session)
+    mine = respondent.answers
+    counts = survey.option_counts(connection)
     out = []
     for item_id, item in items.items():
         if item.attention_check:
@@ -164,23 +170,22 @@ async def resume_link(respondent: RespondentDep, settings: SettingsDep) -> dict:
 
 
 @router.post("/session/resume", response_model=SessionOut)
-async def resume(body: ResumeIn, response: Response, session: SessionDep,
+async def resume(body: ResumeIn, response: Response, connection: SurveyConnectionDep,
                  settings: SettingsDep) -> SessionOut:
     respondent_id = verify(body.token, settings.secret_key)
-    respondent = session.get(Respondent, respondent_id) if respondent_id else None
+    respondent = survey.load_respondent(connection, respondent_id) if respondent_id else None
     if respondent is None:
         raise survey.SurveyError(404, "token: no survey session for this link")
     response.set_cookie(RESPONDENT_COOKIE, body.token,
                         max_age=settings.cookie_max_age_days * 86_400, httponly=True,
                         samesite="lax", secure=settings.https, path="/")
-    return _session_out(session, respondent)
+    return _session_out(respondent)
 
 
 @router.post("/session/withdraw")
-async def withdraw(response: Response, session: SessionDep, respondent: RespondentDep) -> dict:
+async def withdraw(response: Response, connection: SurveyConnectionDep,
+                   respondent: RespondentDep) -> dict:
     """Delete this respondent and every answer they gave; the cookie is the only key."""
-    answers = len(respondent.answers)
-    session.delete(respondent)
-    session.commit()
+    answers = survey.withdraw(connection, respondent)
     response.delete_cookie(RESPONDENT_COOKIE, path="/")
     return {"withdrawn": True, "answers_deleted": answers}

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 
+from backend import survey
 from backend.models import Answer, Respondent
 from tests.backend.helpers import TIER1, answer_current, complete, start
 from trainer.catalog import default_catalog
@@ -193,3 +195,54 @@ def test_answer_counts_are_aggregated_in_sql(app, client):
     with app.state.sessions() as session:
         total = session.scalar(select(func.count()).select_from(Answer))
     assert total == len(default_catalog()) + 1
+
+
+def _last_answer(client: TestClient) -> dict:
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    while True:
+        answered = answer_current(client)
+        if answered["response"]["done"]:
+            item = answered["item"]
+            return {"scenario_id": item["scenario_id"], "option_id": answered["option"],
+                    "time_to_answer_ms": 1500}
+
+
+def test_a_lost_completion_mark_is_restored_by_the_retry(app, client):
+    """The last answer and the completion mark are two statements: a crash between them leaves
+    all answers stored but the survey unmarked, and the browser's retry marks it."""
+    last = _last_answer(client)
+    (before,) = rows(app, Respondent)
+    with app.state.engine.begin() as connection:
+        connection.execute(update(Respondent).values(completed_at=None, attention_passed=None))
+    assert client.get("/api/session").json()["stage"] == "dilemmas"
+    retry = client.post("/api/answers", json=last)
+    assert retry.status_code == 200 and retry.json()["duplicate"] and retry.json()["done"]
+    (respondent,) = rows(app, Respondent)
+    assert respondent.completed_at is not None
+    assert respondent.attention_passed is before.attention_passed is not None
+    assert client.get("/api/session").json()["stage"] == "done"
+
+
+def test_two_requests_racing_with_one_answer_store_it_once(app, client):
+    """Both requests read the respondent before either wrote: the database's unique constraint
+    decides, the loser reports a duplicate, and a different option in the race is refused."""
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    item = client.get("/api/next").json()["item"]
+    respondent_id = rows(app, Respondent)[0].id
+    items = app.state.items
+    first_option, second_option = (o["id"] for o in item["options"][:2])
+    with app.state.survey_engine.connect() as connection:
+        states = [survey.load_respondent(connection, respondent_id) for _ in range(3)]
+        won = survey.record_answer(connection, states[0], items, item["scenario_id"],
+                                   first_option, 800)
+        lost = survey.record_answer(connection, states[1], items, item["scenario_id"],
+                                    first_option, 900)
+        with pytest.raises(survey.SurveyError) as refused:
+            survey.record_answer(connection, states[2], items, item["scenario_id"],
+                                 second_option, 900)
+    assert not won.duplicate and lost.duplicate and lost.next_id == won.next_id
+    assert refused.value.status == 409
+    stored = rows(app, Answer)
+    assert [(a.option_id, a.time_to_answer_ms) for a in stored] == [(first_option, 800)]
