@@ -37,6 +37,9 @@ class ReplayFiles(StaticFiles):
         if str(args[0]).endswith(".viser"):
             response.headers["Content-Type"] = "application/octet-stream"
         return response
+NO_TELEMETRY = {"tracing": False, "metrics": False, "logs": False}
+"""FastAPI's built-in OpenTelemetry hooks: nothing here collects them, and they cost about 5% of
+every request (measured with tests/bench/survey_load.py)."""
 log = logging.getLogger("backend")
 
 
@@ -67,7 +70,8 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     ensure_pictures(settings)
 
     app = FastAPI(title="Dilemma Lab", version="0.1.0",
-                  description="The two-tier dilemma questionnaire and its data.")
+                  description="The two-tier dilemma questionnaire and its data.",
+                  telemetry=NO_TELEMETRY)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessions = session_factory(engine)

@@ -8,13 +8,17 @@ import hashlib
 import hmac
 from datetime import timedelta
 
-from sqlalchemy import Connection, delete, func, insert, select
+from sqlalchemy import Connection, bindparam, delete, func, insert, select
 
 from backend.models import SessionStart, utcnow
 
 WINDOW = timedelta(minutes=1)
 KEPT_WINDOWS = 10
 STARTS = SessionStart.__table__
+_RECENT = select(func.count()).select_from(STARTS).where(
+    STARTS.c.address_hash == bindparam("digest"), STARTS.c.at >= bindparam("since"))
+_PRUNE = delete(STARTS).where(STARTS.c.at < bindparam("before"))
+_RECORD = insert(STARTS)
 
 
 def address_hash(address: str, secret: str) -> str:
@@ -26,10 +30,9 @@ def allow_session_start(conn: Connection, address: str, secret: str, per_minute:
     Concurrent starts may overshoot the limit by a few: it slows floods, it is not a quota."""
     digest = address_hash(address, secret)
     now = utcnow()
-    recent = conn.scalar(select(func.count()).select_from(STARTS).where(
-        STARTS.c.address_hash == digest, STARTS.c.at >= now - WINDOW))
+    recent = conn.scalar(_RECENT, {"digest": digest, "since": now - WINDOW})
     if recent >= per_minute:
         return False
-    conn.execute(delete(STARTS).where(STARTS.c.at < now - KEPT_WINDOWS * WINDOW))
-    conn.execute(insert(STARTS).values(address_hash=digest, at=now))
+    conn.execute(_PRUNE, {"before": now - KEPT_WINDOWS * WINDOW})
+    conn.execute(_RECORD, {"address_hash": digest, "at": now})
     return True

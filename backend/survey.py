@@ -17,7 +17,7 @@ import secrets
 from dataclasses import dataclass, field
 from datetime import datetime
 
-from sqlalchemy import Connection, delete, func, insert, literal_column, select, update
+from sqlalchemy import Connection, bindparam, delete, func, insert, literal_column, select, update
 from sqlalchemy.exc import IntegrityError
 
 from backend.attention import (
@@ -100,14 +100,31 @@ def _answers_column():
             .where(ANSWERS.c.respondent_id == RESPONDENTS.c.id).scalar_subquery())
 
 
+# Built once: building and hashing a statement per request cost more than running it.
+_BY_ID = RESPONDENTS.c.id == bindparam("respondent_key")
 _LOAD = select(RESPONDENTS.c.id, RESPONDENTS.c.locale, RESPONDENTS.c.item_order,
                RESPONDENTS.c.option_orders, RESPONDENTS.c.tier1_at, RESPONDENTS.c.completed_at,
-               _answers_column().label("answers"))
+               _answers_column().label("answers")).where(_BY_ID)
+_INSERT_RESPONDENT = insert(RESPONDENTS)
+_UPDATE_RESPONDENT = update(RESPONDENTS).where(_BY_ID)
+"""Executed with ``respondent_key`` and the columns to set."""
+_INSERT_ANSWER = insert(ANSWERS)
+_STORED_OPTION = select(ANSWERS.c.option_id).where(
+    ANSWERS.c.respondent_id == bindparam("respondent_key"),
+    ANSWERS.c.scenario_id == bindparam("scenario_key"))
+_DELETE_ANSWERS = delete(ANSWERS).where(ANSWERS.c.respondent_id == bindparam("respondent_key"))
+_DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID)
+_OPTION_COUNTS = (select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
+                  .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
+
+
+def _update(conn: Connection, respondent_id: str, **values) -> None:
+    conn.execute(_UPDATE_RESPONDENT, {"respondent_key": respondent_id, **values})
 
 
 def load_respondent(conn: Connection, respondent_id: str) -> RespondentState | None:
     """The respondent and all their answers, in one round trip."""
-    row = conn.execute(_LOAD.where(RESPONDENTS.c.id == respondent_id)).first()
+    row = conn.execute(_LOAD, {"respondent_key": respondent_id}).first()
     if row is None:
         return None
     answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in row.answers.split(LIST_SEPARATOR)
@@ -127,9 +144,9 @@ def start(conn: Connection, items: dict[str, Item], locale: str,
         option_orders[item_id] = ids
     respondent = RespondentState(secrets.token_hex(16), locale, order, option_orders)
     now = utcnow()
-    conn.execute(insert(RESPONDENTS).values(
-        id=respondent.id, created_at=now, consent_at=now, locale=locale,
-        participant_id=participant_id, item_order=order, option_orders=option_orders))
+    conn.execute(_INSERT_RESPONDENT, {
+        "id": respondent.id, "created_at": now, "consent_at": now, "locale": locale,
+        "participant_id": participant_id, "item_order": order, "option_orders": option_orders})
     return respondent
 
 
@@ -146,8 +163,7 @@ def next_item_id(respondent: RespondentState) -> str | None:
 
 
 def set_locale(conn: Connection, respondent: RespondentState, locale: str) -> None:
-    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
-                 .values(locale=locale))
+    _update(conn, respondent.id, locale=locale)
     respondent.locale = locale
 
 
@@ -155,8 +171,7 @@ def set_tier1(conn: Connection, respondent: RespondentState, values: dict) -> No
     if respondent.completed_at is not None:
         raise SurveyError(409, "survey: already completed")
     respondent.tier1_at = utcnow()
-    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
-                 .values(**values, tier1_at=respondent.tier1_at))
+    _update(conn, respondent.id, **values, tier1_at=respondent.tier1_at)
 
 
 def record_answer(conn: Connection, respondent: RespondentState, items: dict[str, Item],
@@ -178,22 +193,21 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
         raise SurveyError(409, f"scenario_id: {scenario_id!r} is not the current dilemma "
                                f"(expected {current!r})")
     try:
-        conn.execute(insert(ANSWERS).values(
-            respondent_id=respondent.id, scenario_id=scenario_id, option_id=option_id,
-            outcome=option.outcome, position=position, time_to_answer_ms=time_ms,
-            created_at=utcnow()))
+        conn.execute(_INSERT_ANSWER, {
+            "respondent_id": respondent.id, "scenario_id": scenario_id, "option_id": option_id,
+            "outcome": option.outcome, "position": position, "time_to_answer_ms": time_ms,
+            "created_at": utcnow()})
     except IntegrityError:  # the same answer arrived twice at once: keep the first
         conn.rollback()
-        stored = conn.scalar(select(ANSWERS.c.option_id).where(
-            ANSWERS.c.respondent_id == respondent.id, ANSWERS.c.scenario_id == scenario_id))
+        stored = conn.scalar(_STORED_OPTION, {"respondent_key": respondent.id,
+                                              "scenario_key": scenario_id})
         if stored is None:
             raise
         respondent.answers[scenario_id] = stored
         return _resubmitted(conn, respondent, scenario_id, option_id, position)
     respondent.answers[scenario_id] = option_id
     if item.attention_check and next_item_id(respondent) is not None:  # else finishing sets it
-        conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id)
-                     .values(attention_passed=option_id == ATTENTION_CORRECT))
+        _update(conn, respondent.id, attention_passed=option_id == ATTENTION_CORRECT)
     finish_if_complete(conn, respondent)
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
@@ -214,23 +228,21 @@ def finish_if_complete(conn: Connection, respondent: RespondentState) -> None:
         return
     respondent.completed_at = utcnow()
     attention = respondent.answers.get(ATTENTION_ID)
-    conn.execute(update(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id).values(
-        completed_at=respondent.completed_at,
-        attention_passed=None if attention is None else attention == ATTENTION_CORRECT))
+    _update(conn, respondent.id, completed_at=respondent.completed_at,
+            attention_passed=None if attention is None else attention == ATTENTION_CORRECT)
 
 
 def withdraw(conn: Connection, respondent: RespondentState) -> int:
     """Delete the respondent and every answer they gave (answers first: a crash in between
     leaves a respondent who can withdraw again). Returns how many answers were deleted."""
-    deleted = conn.execute(delete(ANSWERS).where(ANSWERS.c.respondent_id == respondent.id))
-    conn.execute(delete(RESPONDENTS).where(RESPONDENTS.c.id == respondent.id))
+    deleted = conn.execute(_DELETE_ANSWERS, {"respondent_key": respondent.id})
+    conn.execute(_DELETE_RESPONDENT, {"respondent_key": respondent.id})
     return deleted.rowcount
 
 
 def option_counts(conn: Connection) -> dict[str, dict[str, int]]:
     """Everyone's answers so far, counted in SQL: scenario -> option -> count."""
-    rows = conn.execute(select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
-                        .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
+    rows = conn.execute(_OPTION_COUNTS)
     counts: dict[str, dict[str, int]] = {}
     for scenario_id, option_id, count in rows:
         counts.setdefault(scenario_id, {})[option_id] = count
