@@ -60,7 +60,8 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     from backend.logs import LOGGING
 
     uvicorn.run("backend.main:app_factory", factory=True, host=host, port=port,
-                workers=workers, log_config=LOGGING, access_log=False, proxy_headers=False)
+                workers=workers, loop=settings.event_loop, log_config=LOGGING, access_log=False,
+                proxy_headers=False)
     return 0
 
 

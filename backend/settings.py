@@ -34,6 +34,8 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=1, le=65535)
     workers: int = Field(default=1, ge=1, le=64)
+    event_loop: Literal["auto", "asyncio", "uvloop"] = Field(
+        default="auto", description="uvicorn's event loop; auto is uvloop when installed")
     completion_redirect_url: str | None = Field(
         default=None, description="Where a finished respondent is sent (a panel's return URL)")
     max_body_bytes: int = Field(default=16_384, ge=1_024)

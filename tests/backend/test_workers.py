@@ -27,7 +27,8 @@ def fresh(server) -> httpx.Client:
 
 def test_state_is_shared_across_four_workers(settings):
     add_researcher(settings, EMAIL, PASSWORD)
-    server = LiveServer(server_env(settings), workers=4).start()
+    # on the plain asyncio loop: every other live-server test runs on uvloop (the default)
+    server = LiveServer({**server_env(settings), "EVENT_LOOP": "asyncio"}, workers=4).start()
     try:
         client = fresh(server)
         client.post("/api/session", json={"consent": True})
