@@ -34,7 +34,7 @@ services:
 
   app:
     build: .
-    command: ["backend", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "4"]
+    command: ["backend", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "${WORKERS:-2}"]
     environment:
       <<: *service-env
       COMPLETION_REDIRECT_URL: ${COMPLETION_REDIRECT_URL:-}

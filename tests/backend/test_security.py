@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fastapi.testclient import TestClient
-from sqlalchemy import func, select
+from sqlalchemy import func, insert, select
 
 from backend.backup import export_data, restore_data
 from backend.db import make_engine
@@ -111,6 +111,23 @@ def test_new_sessions_are_rate_limited_per_address(settings):
         hashes = {row.address_hash for row in session.scalars(select(SessionStart))}
     assert hashes and all(len(h) == 64 and "testclient" not in h for h in hashes)
     limited.state.engine.dispose()
+
+
+def test_session_starts_older_than_the_kept_windows_are_pruned(app, monkeypatch):
+    from datetime import timedelta
+
+    from backend import ratelimit
+    from backend.models import SessionStart, utcnow
+
+    with app.state.engine.begin() as connection:
+        connection.execute(insert(SessionStart).values(
+            [{"address_hash": "old", "at": utcnow() - timedelta(hours=1)},
+             {"address_hash": "recent", "at": utcnow() - timedelta(minutes=2)}]))
+    monkeypatch.setattr(ratelimit, "_last_prune", float("-inf"))
+    assert TestClient(app).post("/api/session", json={"consent": True}).status_code == 201
+    with app.state.sessions() as session:
+        kept = {row.address_hash for row in session.scalars(select(SessionStart))}
+    assert "old" not in kept and "recent" in kept and len(kept) == 2
 
 
 def test_cookies_and_tokens_with_any_characters_are_refused_cleanly(client):
