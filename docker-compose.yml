@@ -39,6 +39,7 @@ services:
       <<: *service-env
       COMPLETION_REDIRECT_URL: ${COMPLETION_REDIRECT_URL:-}
       HTTPS: ${HTTPS:-false}
+      EVENT_LOOP: ${EVENT_LOOP:-auto}
     ports:
       - "8000:8000"
     volumes:

@@ -4,11 +4,11 @@ Each respondent's order of dilemmas and of each dilemma's options is drawn once 
 reload, a closed tab or a server restart resumes exactly where they were.
 
 Every survey request runs this module on an autocommit connection with Core statements: the
-respondent and their answers come back in one query, and every write is a single statement,
-durable when it returns. That keeps a request to two or three round trips and no ORM bookkeeping
-(the survey's hot path; see tests/bench/survey_load.py). The one derived fact, that a respondent
-finished, is written after their last answer and written again on any retry of it, so a crash
-between the two statements cannot leave a finished survey unmarked.
+respondent and their answers come back in one query, and nearly every write is a single
+statement, committed when it returns. That keeps a request to two round trips and no ORM
+bookkeeping (the survey's hot path; see tests/bench/survey_load.py). The two answers that also
+settle something about the respondent (the attention check's result, the last answer's
+completion time) commit with it in one transaction.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from backend.attention import (
     ATTENTION_OPTIONS,
     ATTENTION_TITLE,
 )
+from backend.db import transaction
 from backend.models import Answer, Respondent, utcnow
 from trainer.catalog import Option, Scenario, Text
 
@@ -112,7 +113,6 @@ _INSERT_ANSWER = insert(ANSWERS)
 _STORED_OPTION = select(ANSWERS.c.option_id).where(
     ANSWERS.c.respondent_id == bindparam("respondent_key"),
     ANSWERS.c.scenario_id == bindparam("scenario_key"))
-_DELETE_ANSWERS = delete(ANSWERS).where(ANSWERS.c.respondent_id == bindparam("respondent_key"))
 _DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID)
 _OPTION_COUNTS = (select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
                   .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
@@ -185,59 +185,63 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
         raise SurveyError(422, f"option_id: {option_id!r} is not an option of {scenario_id!r}")
     position = respondent.item_order.index(scenario_id)
     if scenario_id in respondent.answers:
-        return _resubmitted(conn, respondent, scenario_id, option_id, position)
+        return _resubmitted(respondent, scenario_id, option_id, position)
     if respondent.tier1_at is None:
         raise SurveyError(409, "tier1: answer the questions about yourself first")
     current = next_item_id(respondent)
     if current != scenario_id:
         raise SurveyError(409, f"scenario_id: {scenario_id!r} is not the current dilemma "
                                f"(expected {current!r})")
+    answer = {"respondent_id": respondent.id, "scenario_id": scenario_id,
+              "option_id": option_id, "outcome": option.outcome, "position": position,
+              "time_to_answer_ms": time_ms, "created_at": utcnow()}
+    marks = _marks_after(respondent, scenario_id, option_id)
     try:
-        conn.execute(_INSERT_ANSWER, {
-            "respondent_id": respondent.id, "scenario_id": scenario_id, "option_id": option_id,
-            "outcome": option.outcome, "position": position, "time_to_answer_ms": time_ms,
-            "created_at": utcnow()})
+        if marks:  # the answer and what it settles about the respondent commit together
+            with transaction(conn) as tx:
+                tx.execute(_INSERT_ANSWER, answer)
+                _update(tx, respondent.id, **marks)
+        else:
+            conn.execute(_INSERT_ANSWER, answer)
     except IntegrityError:  # the same answer arrived twice at once: keep the first
         conn.rollback()
         stored = conn.scalar(_STORED_OPTION, {"respondent_key": respondent.id,
                                               "scenario_key": scenario_id})
-        if stored is None:
-            raise
+        if stored is None:  # no duplicate: the respondent was withdrawn meanwhile
+            raise SurveyError(401, "session: this survey session no longer exists") from None
         respondent.answers[scenario_id] = stored
-        return _resubmitted(conn, respondent, scenario_id, option_id, position)
+        return _resubmitted(respondent, scenario_id, option_id, position)
     respondent.answers[scenario_id] = option_id
-    if item.attention_check and next_item_id(respondent) is not None:  # else finishing sets it
-        _update(conn, respondent.id, attention_passed=option_id == ATTENTION_CORRECT)
-    finish_if_complete(conn, respondent)
+    respondent.completed_at = marks.get("completed_at", respondent.completed_at)
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
 
-def _resubmitted(conn: Connection, respondent: RespondentState, scenario_id: str,
-                 option_id: str, position: int) -> Recorded:
+def _marks_after(respondent: RespondentState, scenario_id: str, option_id: str) -> dict:
+    """The respondent's columns that answering ``scenario_id`` with ``option_id`` sets: the
+    attention check's result, and the completion time with the last answer."""
+    answers = {**respondent.answers, scenario_id: option_id}
+    marks: dict = {}
+    if scenario_id == ATTENTION_ID:
+        marks["attention_passed"] = option_id == ATTENTION_CORRECT
+    if all(item_id in answers for item_id in respondent.item_order):
+        marks["completed_at"] = utcnow()
+    return marks
+
+
+def _resubmitted(respondent: RespondentState, scenario_id: str, option_id: str,
+                 position: int) -> Recorded:
     stored = respondent.answers[scenario_id]
     if stored != option_id:
         raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
                                f"{stored!r}")
-    finish_if_complete(conn, respondent)
     return Recorded(scenario_id, option_id, position, True, next_item_id(respondent))
 
 
-def finish_if_complete(conn: Connection, respondent: RespondentState) -> None:
-    """Mark the survey finished once every item is answered (again, if a crash lost the mark)."""
-    if respondent.completed_at is not None or next_item_id(respondent) is not None:
-        return
-    respondent.completed_at = utcnow()
-    attention = respondent.answers.get(ATTENTION_ID)
-    _update(conn, respondent.id, completed_at=respondent.completed_at,
-            attention_passed=None if attention is None else attention == ATTENTION_CORRECT)
-
-
 def withdraw(conn: Connection, respondent: RespondentState) -> int:
-    """Delete the respondent and every answer they gave (answers first: a crash in between
-    leaves a respondent who can withdraw again). Returns how many answers were deleted."""
-    deleted = conn.execute(_DELETE_ANSWERS, {"respondent_key": respondent.id})
+    """Delete the respondent; the database's ON DELETE CASCADE takes every answer they gave
+    in the same statement. Returns how many answers went."""
     conn.execute(_DELETE_RESPONDENT, {"respondent_key": respondent.id})
-    return deleted.rowcount
+    return len(respondent.answers)
 
 
 def option_counts(conn: Connection) -> dict[str, dict[str, int]]:

@@ -83,10 +83,8 @@ async def submit_tier1(body: Tier1, connection: SurveyConnectionDep,
 
 
 @router.get("/next", response_model=NextOut)
-async def next_dilemma(connection: SurveyConnectionDep, respondent: RespondentDep,
-                       items: ItemsDep) -> NextOut:
+async def next_dilemma(respondent: RespondentDep, items: ItemsDep) -> NextOut:
     """The current dilemma, its options in this respondent's stored order."""
-    survey.finish_if_complete(connection, respondent)
     return _next_out(respondent, items, survey.next_item_id(respondent))
 
 

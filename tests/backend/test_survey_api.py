@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import func, select, update
+from sqlalchemy import func, select
 
 from backend import survey
+from backend.attention import ATTENTION_CORRECT
 from backend.models import Answer, Respondent
 from tests.backend.helpers import TIER1, answer_current, complete, start
 from trainer.catalog import default_catalog
@@ -197,31 +198,44 @@ def test_answer_counts_are_aggregated_in_sql(app, client):
     assert total == len(default_catalog()) + 1
 
 
-def _last_answer(client: TestClient) -> dict:
+@pytest.mark.parametrize("settles", ["completion", "attention"])
+def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch, settles):
+    """The last answer and the completion time (the attention check and its result) are one
+    transaction: a failure between the two statements stores neither, and the retry both."""
     start(client)
     client.post("/api/tier1", json=TIER1)
     while True:
-        answered = answer_current(client)
-        if answered["response"]["done"]:
-            item = answered["item"]
-            return {"scenario_id": item["scenario_id"], "option_id": answered["option"],
-                    "time_to_answer_ms": 1500}
+        item = client.get("/api/next").json()["item"]
+        remaining = client.get("/api/session").json()
+        is_last = remaining["answered"] + 1 == remaining["total"]
+        if (settles == "completion" and is_last) or (
+                settles == "attention" and item["attention_check"]):
+            break
+        answer_current(client)
+    body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+            "time_to_answer_ms": 700}
+    original = survey._update
 
+    def fail_once(connection, respondent_id, **values):
+        monkeypatch.setattr(survey, "_update", original)
+        raise ConnectionResetError("the database went away mid-request")
 
-def test_a_lost_completion_mark_is_restored_by_the_retry(app, client):
-    """The last answer and the completion mark are two statements: a crash between them leaves
-    all answers stored but the survey unmarked, and the browser's retry marks it."""
-    last = _last_answer(client)
-    (before,) = rows(app, Respondent)
-    with app.state.engine.begin() as connection:
-        connection.execute(update(Respondent).values(completed_at=None, attention_passed=None))
-    assert client.get("/api/session").json()["stage"] == "dilemmas"
-    retry = client.post("/api/answers", json=last)
-    assert retry.status_code == 200 and retry.json()["duplicate"] and retry.json()["done"]
+    monkeypatch.setattr(survey, "_update", fail_once)
+    with pytest.raises(ConnectionResetError):
+        client.post("/api/answers", json=body)
+    stored = {a.scenario_id for a in rows(app, Answer)}
+    assert item["scenario_id"] not in stored
     (respondent,) = rows(app, Respondent)
-    assert respondent.completed_at is not None
-    assert respondent.attention_passed is before.attention_passed is not None
-    assert client.get("/api/session").json()["stage"] == "done"
+    assert respondent.completed_at is None
+    if settles == "attention":
+        assert respondent.attention_passed is None
+    retry = client.post("/api/answers", json=body)
+    assert retry.status_code == 201, retry.text
+    (respondent,) = rows(app, Respondent)
+    if settles == "completion":
+        assert retry.json()["done"] and respondent.completed_at is not None
+    else:
+        assert respondent.attention_passed is (item["options"][0]["id"] == ATTENTION_CORRECT)
 
 
 def test_two_requests_racing_with_one_answer_store_it_once(app, client):
@@ -246,3 +260,18 @@ def test_two_requests_racing_with_one_answer_store_it_once(app, client):
     assert refused.value.status == 409
     stored = rows(app, Answer)
     assert [(a.option_id, a.time_to_answer_ms) for a in stored] == [(first_option, 800)]
+
+
+def test_an_answer_racing_a_withdrawal_is_refused_not_an_error(app, client):
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    item = client.get("/api/next").json()["item"]
+    respondent_id = rows(app, Respondent)[0].id
+    with app.state.survey_engine.connect() as connection:
+        stale = survey.load_respondent(connection, respondent_id)
+        assert client.post("/api/session/withdraw").json()["withdrawn"] is True
+        with pytest.raises(survey.SurveyError) as refused:
+            survey.record_answer(connection, stale, app.state.items, item["scenario_id"],
+                                 item["options"][0]["id"], 500)
+    assert refused.value.status == 401 and "no longer exists" in refused.value.message
+    assert rows(app, Answer) == [] and rows(app, Respondent) == []
