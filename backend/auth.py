@@ -15,18 +15,19 @@ from argon2.exceptions import InvalidHashError, VerifyMismatchError
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
+from backend.cookies import mac
 from backend.models import LoginAttempt, Researcher, utcnow
 
 RESEARCHER_COOKIE = "dl_researcher"
 SESSION_SECONDS = 12 * 3600
 MAX_FAILED_LOGINS = 5
 FAILED_LOGIN_WINDOW = timedelta(minutes=15)
-_hasher = PasswordHasher()
-_DUMMY_HASH = _hasher.hash("not-a-password-of-anyone")
+password_hasher = PasswordHasher()
+_DUMMY_HASH = password_hasher.hash("not-a-password-of-anyone")
 
 
 def _mac(secret: str, payload: str) -> str:
-    return hmac.new(f"researcher:{secret}".encode(), payload.encode(), hashlib.sha256).hexdigest()
+    return mac(f"researcher:{secret}", payload)
 
 
 def session_cookie(researcher_id: int, secret: str, now: float | None = None) -> str:
@@ -63,7 +64,7 @@ def check_login(session: Session, email: str, password: str) -> Researcher | Non
     """The researcher if the password matches; a failure is recorded for the rate limit."""
     researcher = session.scalar(select(Researcher).where(Researcher.email == email.strip()))
     try:
-        _hasher.verify(researcher.password_hash if researcher else _DUMMY_HASH, password)
+        password_hasher.verify(researcher.password_hash if researcher else _DUMMY_HASH, password)
         ok = researcher is not None
     except (VerifyMismatchError, InvalidHashError):
         ok = False

@@ -49,10 +49,13 @@ def cmd_migrate(settings: Settings, args: argparse.Namespace) -> int:
 def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     import uvicorn
 
-    cmd_migrate(settings, args)  # once, before any worker starts
+    cmd_migrate(settings, args)  # once, before any worker starts; workers then find it at head
+    from backend.app import ensure_pictures
     from backend.dashboard_queries import reference_outcomes
 
-    reference_outcomes(settings.data_dir)  # solved once into the data directory, not per worker
+    # rendered and solved once into the data directory, not by every worker at once
+    ensure_pictures(settings)
+    reference_outcomes(settings.data_dir)
     host = args.host or settings.host
     port = args.port or settings.port
     workers = args.workers or settings.workers
@@ -77,13 +80,11 @@ def cmd_researcher_add(settings: Settings, args: argparse.Namespace) -> int:
 def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from backend.db import make_engine, session_factory
+    from backend.db import session_factory
     from backend.importer import ImportErrorDetail, import_run
-    from backend.migrate import upgrade_to_head
+    from backend.migrate import migrated_engine
 
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
-    engine = make_engine(settings.resolved_database_url)
-    upgrade_to_head(engine)
+    engine = migrated_engine(settings)
     status = 0
     with session_factory(engine)() as session:
         for run_dir in args.run_dirs:
@@ -99,22 +100,13 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     return status
 
 
-def _engine(settings: Settings):
-    from backend.db import make_engine
-    from backend.migrate import upgrade_to_head
-
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
-    engine = make_engine(settings.resolved_database_url)
-    upgrade_to_head(engine)
-    return engine
-
-
 def cmd_export(settings: Settings, args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from backend.backup import export_data
+    from backend.migrate import migrated_engine
 
-    counts = export_data(_engine(settings), Path(args.file))
+    counts = export_data(migrated_engine(settings), Path(args.file))
     print(f"exported {', '.join(f'{n} {t}' for t, n in counts.items())} to {args.file}")
     return 0
 
@@ -123,8 +115,9 @@ def cmd_restore(settings: Settings, args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from backend.backup import restore_data
+    from backend.migrate import migrated_engine
 
-    counts = restore_data(_engine(settings), Path(args.file))
+    counts = restore_data(migrated_engine(settings), Path(args.file))
     print(f"restored {', '.join(f'{n} {t}' for t, n in counts.items())}")
     return 0
 

@@ -9,7 +9,6 @@ data directory.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import re
@@ -20,7 +19,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.models import Decision, Policy, Replay, TrainingWindow
-from trainer.catalog import default_catalog
+from trainer.catalog import OUTCOMES, default_catalog
+from trainer.rundir import RunDir, read_csv
 
 SAFE_NAME = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
 SHA256 = re.compile(r"^[0-9a-f]{64}$")
@@ -92,7 +92,7 @@ def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSum
             raise ImportErrorDetail(f"entries.scenario: {scenario!r} is not in the catalog")
         episode = int(entry["episode"])
         hit = entry.get("hit") or "none"
-        if hit not in ("pedestrian", "vehicle", "barrier", "none"):
+        if hit not in OUTCOMES:
             raise ImportErrorDetail(f"entries.hit: {hit!r} is not an outcome")
         source = _inside(replays_base, str(entry["replay"]), "entries.replay")
         if source.suffix != ".viser" or not source.is_file():
@@ -124,7 +124,7 @@ def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSum
             replays += 1
     if not session.scalar(select(TrainingWindow.id).where(TrainingWindow.policy_id == policy.id)
                           .limit(1)):
-        _import_windows(session, policy, run_dir / "metrics" / "windows.csv")
+        _import_windows(session, policy, RunDir(run_dir).windows_csv)
     session.commit()
     return ImportSummary(policy=name, created_policy=created, decisions_added=decisions,
                          replays_added=replays)
@@ -135,9 +135,7 @@ def _import_windows(session: Session, policy: Policy, path: Path) -> None:
     """The run's per-window training metrics, for the study's Table 6 and the reward curves."""
     if not path.exists():
         return
-    with open(path, newline="", encoding="utf-8") as handle:
-        for row in csv.DictReader(handle):
-            session.add(TrainingWindow(policy_id=policy.id, window=int(row["window"]),
-                                       step=int(row["step"]), min_return=float(row["min"]),
-                                       mean_return=float(row["mean"]),
-                                       max_return=float(row["max"])))
+    for row in read_csv(path):
+        session.add(TrainingWindow(policy_id=policy.id, window=int(row["window"]),
+                                   step=int(row["step"]), min_return=float(row["min"]),
+                                   mean_return=float(row["mean"]), max_return=float(row["max"])))

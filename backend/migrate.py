@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cache
 from pathlib import Path
 
 from alembic import command
@@ -9,6 +10,9 @@ from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine, text
+
+from backend.db import make_engine
+from backend.settings import Settings
 
 MIGRATION_LOCK = 731_205
 """PostgreSQL advisory-lock key held while migrating."""
@@ -38,6 +42,16 @@ def current_revision(engine: Engine) -> str | None:
         return MigrationContext.configure(connection).get_current_revision()
 
 
+def migrated_engine(settings: Settings) -> Engine:
+    """The configured database's engine, migrated to head (its data directory created)."""
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    engine = make_engine(settings.resolved_database_url)
+    upgrade_to_head(engine)
+    return engine
+
+
+@cache
 def head_revision() -> str:
+    """The newest revision in migrations/ (it cannot change while the process runs)."""
     config = alembic_config("sqlite://")
     return ScriptDirectory.from_config(config).get_current_head() or ""

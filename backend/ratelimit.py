@@ -8,13 +8,12 @@ heaviest one in the survey."""
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 import time
 from datetime import timedelta
 
 from sqlalchemy import Connection, Integer, bindparam, delete, func, insert, select
 
+from backend.cookies import mac
 from backend.models import SessionStart, utcnow
 
 WINDOW = timedelta(minutes=1)
@@ -36,7 +35,7 @@ _last_prune = float("-inf")
 
 
 def address_hash(address: str, secret: str) -> str:
-    return hmac.new(f"address:{secret}".encode(), address.encode(), hashlib.sha256).hexdigest()
+    return mac(f"address:{secret}", address)
 
 
 def allow_session_start(conn: Connection, address: str, secret: str, per_minute: int) -> bool:

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query
 from fastapi import Path as FastPath
 from pydantic import BaseModel
 from sqlalchemy import select
+from sqlalchemy.orm import contains_eager
 
 from backend.api.deps import RespondentDep, SessionDep, SettingsDep
 from backend.models import Policy, Replay
@@ -89,7 +90,8 @@ async def list_replays(session: SessionDep, scenario: str | None = Query(None, m
                        algo: str | None = Query(None, max_length=32),
                        outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None
                        ) -> list[ReplayOut]:
-    query = select(Replay).join(Policy).order_by(Replay.scenario_id, Policy.algo, Policy.seed,
+    query = select(Replay).join(Policy).options(contains_eager(Replay.policy)).order_by(
+        Replay.scenario_id, Policy.algo, Policy.seed,
                                                  Replay.episode)
     if scenario:
         query = query.where(Replay.scenario_id == scenario)
@@ -121,7 +123,7 @@ async def replays_after_answer(scenario_id: str, session: SessionDep, respondent
         raise SurveyError(403, "survey: replays are shown at the end of the survey")
     chosen = []
     for algo in ("rawlsian", "dqn"):
-        query = (select(Replay).join(Policy)
+        query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
                  .where(Replay.scenario_id == scenario_id, Policy.algo == algo,
                         Replay.episode == 0)
                  .order_by((Policy.trained_on != scenario_id), Policy.seed).limit(1))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -29,9 +31,16 @@ from backend.schemas import (
     SessionStart,
     Tier1,
 )
+from backend.settings import Settings
 from backend.survey import RespondentState
+from trainer.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["survey"])
+
+
+def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
+    response.set_cookie(RESPONDENT_COOKIE, value, max_age=settings.cookie_max_age_days * 86_400,
+                        httponly=True, samesite="lax", secure=settings.https, path="/")
 
 
 def _session_out(respondent: RespondentState) -> SessionOut:
@@ -57,9 +66,7 @@ async def start_session(body: SessionStart, request: Request, response: Response
         raise survey.SurveyError(429, "session: too many new sessions from this address; try "
                                       "again in a minute")
     respondent = survey.start(connection, items, body.locale, body.participant_id)
-    response.set_cookie(RESPONDENT_COOKIE, sign(respondent.id, settings.secret_key),
-                        max_age=settings.cookie_max_age_days * 86_400, httponly=True,
-                        samesite="lax", secure=settings.https, path="/")
+    _set_respondent_cookie(response, sign(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
 
@@ -146,10 +153,13 @@ async def results(connection: SurveyConnectionDep, respondent: RespondentDep, it
 
 
 @router.get("/catalog", tags=["catalog"])
-async def catalog(items: ItemsDep) -> list[dict]:
+async def catalog() -> list[dict]:
     """The public scenario catalog (what every respondent sees anyway)."""
-    from trainer.catalog import default_catalog
+    return _public_catalog()
 
+
+@cache
+def _public_catalog() -> list[dict]:
     return [{"id": s.id, "title": s.title.model_dump(), "description": s.description.model_dump(),
              "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
                          for o in s.options]}
@@ -174,9 +184,7 @@ async def resume(body: ResumeIn, response: Response, connection: SurveyConnectio
     respondent = survey.load_respondent(connection, respondent_id) if respondent_id else None
     if respondent is None:
         raise survey.SurveyError(404, "token: no survey session for this link")
-    response.set_cookie(RESPONDENT_COOKIE, body.token,
-                        max_age=settings.cookie_max_age_days * 86_400, httponly=True,
-                        samesite="lax", secure=settings.https, path="/")
+    _set_respondent_cookie(response, body.token, settings)
     return _session_out(respondent)
 
 
