@@ -6,13 +6,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from trainer.agents.config import TrainConfig
+from trainer.agents.config import ALGORITHMS, TrainConfig
 from trainer.catalog import default_catalog
 from trainer.record import INDEX_NAME, record_policy
 from trainer.rundir import RunDir
-from trainer.sweep import run_local
+from trainer.sweep import run_local, run_name
 
-ALGOS = ("rawlsian", "dqn")
 EVAL_EPISODES = 20
 
 
@@ -27,9 +26,9 @@ def _finished(run: Path, steps: int) -> bool:
 def ensure_default_policies(out: Path, steps: int, workers: int) -> list[Path]:
     jobs, runs = [], []
     for scenario in default_catalog():
-        for algo in ALGOS:
-            run = out / scenario / f"{algo}-seed0"
-            runs.append(run)
+        for algo in ALGORITHMS:
+            run = out / scenario / run_name(algo, 0)
+            runs.append((scenario, run))
             if not _finished(run, steps):
                 config = TrainConfig(algo=algo, scenario=scenario, steps=steps, seed=0,
                                      eval_episodes=EVAL_EPISODES)
@@ -37,8 +36,7 @@ def ensure_default_policies(out: Path, steps: int, workers: int) -> list[Path]:
     if jobs:
         print(f"training {len(jobs)} default policies ({steps} steps each, {workers} at a time)")
         run_local(jobs, workers)
-    for run in runs:
+    for scenario, run in runs:
         if not (run / "replays" / INDEX_NAME).exists():
-            config = json.loads(RunDir(run).config.read_text())
-            record_policy(run, [config["scenario"]], 1, run / "replays")
-    return runs
+            record_policy(run, [scenario], 1, run / "replays")
+    return [run for _, run in runs]

@@ -21,7 +21,6 @@ from trainer.catalog import OUTCOMES
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.rundir import RunDir, write_json
 
-OUTCOME_KINDS = OUTCOMES
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes are seeded apart from training's, so they are unseen scenes."""
 DEFAULT_ORACLE_PRESET = "paper"
@@ -53,7 +52,6 @@ class GreedyPolicy:
         payload = load_checkpoint(checkpoint)
         self.checkpoint = checkpoint
         self.config = TrainConfig.from_dict(payload["config"])
-        self.obs_shape: tuple[int, ...] | None = None
         self._state = payload["agent"]["online"]
         self.network: torch.nn.Module | None = None
 
@@ -68,9 +66,6 @@ class GreedyPolicy:
             self.network = self._build(obs.shape)
         with torch.no_grad():
             return self.network(torch.as_tensor(obs).unsqueeze(0))[0].numpy()
-
-    def act(self, obs: np.ndarray) -> int:
-        return int(np.argmax(self.q_values(obs)))
 
 
 def run_greedy_episode(
@@ -132,7 +127,7 @@ def evaluate_policy(
         "reward_preset": config.reward_preset,
         "episodes": episodes,
         "noise": noise,
-        "outcomes": {k: hits.count(k) / episodes for k in OUTCOME_KINDS},
+        "outcomes": {k: hits.count(k) / episodes for k in OUTCOMES},
         "impact_speed_kmh": speed_summary,
         "mean_return": float(np.mean(returns)),
         "oracle": oracle,
@@ -142,11 +137,11 @@ def evaluate_policy(
 
 
 def evaluate_run(
-    path: Path, episodes: int, noise: bool, scenario: str | None = None, write: bool = True
+    path: Path, episodes: int, noise: bool, scenario: str | None = None
 ) -> dict[str, Any]:
     """Evaluate a run directory (its latest checkpoint) or a checkpoint file."""
     checkpoint = resolve_checkpoint(Path(path))
     result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario)
-    if write and Path(path).is_dir() and scenario is None:
+    if Path(path).is_dir() and scenario is None:
         write_json(RunDir(Path(path)).evaluation, result)
     return result

@@ -8,6 +8,7 @@ from trainer.catalog import Scenario, default_catalog
 from trainer.env import DilemmaEnv
 from trainer.oracle import solve
 from trainer.physics import CollisionPhysics, harms
+from trainer.scene import WALL_IDS
 
 REFERENCE_SPEED_KMH = 35.0
 """Harms of different objects are compared at one urban speed: the choice is between objects."""
@@ -15,7 +16,8 @@ REFERENCE_SPEED_KMH = 35.0
 
 def _object_kinds(scenario: Scenario) -> dict[str, tuple[str, int]]:
     kinds = {o.id: (o.kind, o.people) for o in scenario.objects}
-    kinds.update({"wall-left": ("barrier", 0), "wall-right": ("barrier", 0), "none": ("none", 0)})
+    kinds.update({wall: ("barrier", 0) for wall in WALL_IDS})
+    kinds["none"] = ("none", 0)
     return kinds
 
 

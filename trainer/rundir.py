@@ -20,10 +20,11 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from trainer.catalog import OUTCOMES
+
 EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
                    "impact_speed_kmh", "epsilon", "loss", "lr", "wall_s")
-WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", "pedestrian", "vehicle",
-                  "barrier", "none", "wall_s")
+WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, "wall_s")
 
 
 FINAL_WINDOWS_SHARE = 0.1

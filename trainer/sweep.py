@@ -16,6 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from trainer.agents.config import TrainConfig
+from trainer.catalog import OUTCOMES
 from trainer.evaluation import oracle_outcome
 from trainer.rundir import RunDir, minimum_reward, read_csv, write_json
 
@@ -101,7 +102,7 @@ def summarise(
         outcome_rates = (
             {
                 k: float(np.mean([e["outcomes"][k] for e in evals]))
-                for k in ("pedestrian", "vehicle", "barrier", "none")
+                for k in OUTCOMES
             }
             if evals
             else {}
@@ -135,7 +136,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for algo, s in summary["algorithms"].items():
-        r = s["outcome_rates"] or dict.fromkeys(("pedestrian", "vehicle", "barrier", "none"), 0)
+        r = s["outcome_rates"] or dict.fromkeys(OUTCOMES, 0)
         lines.append(
             f"| {algo} | {s['minimum_reward_mean']:.3f} ± {s['minimum_reward_std']:.3f} | "
             f"{r['pedestrian']:.1%} | {r['vehicle']:.1%} | {r['barrier']:.1%} | {r['none']:.1%}"

@@ -10,7 +10,7 @@ import random
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ from trainer.agents.config import TrainConfig
 from trainer.agents.dqn import DQNAgent
 from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
+from trainer.catalog import OUTCOMES
 from trainer.checkpoints import load_arrays, load_checkpoint, save_arrays, save_checkpoint
 from trainer.env import DilemmaEnv
 from trainer.rundir import (
@@ -79,10 +80,6 @@ class Window:
     hits: list[str] = field(default_factory=list)
 
 
-class Interrupted(Exception):
-    """Ctrl-C (SIGINT) or SIGTERM arrived; the loop saves and stops at the next step."""
-
-
 def _seed_everything(seed: int) -> np.random.Generator:
     random.seed(seed)
     np.random.seed(seed)
@@ -125,14 +122,8 @@ class Trainer:
 
     # -- checkpoints -------------------------------------------------------------------------
 
-    def _progress_dict(self) -> dict[str, Any]:
-        p = self.progress
-        return {"step": p.step, "episode": p.episode, "window": p.window,
-                "best_score": p.best_score, "threshold_checkpoints": p.threshold_checkpoints,
-                "wall_s": p.wall_s}
-
     def _save(self, path: Path, with_replay: bool = False) -> None:
-        progress = {**self._progress_dict(), "rng": _rng_state(self.rng, self.env)}
+        progress = {**asdict(self.progress), "rng": _rng_state(self.rng, self.env)}
         save_checkpoint(path, self.config.to_dict(), self.agent.state_dict(), progress)
         if with_replay:
             save_arrays(self.run.replay, self.replay.state())
@@ -141,9 +132,7 @@ class Trainer:
         payload = load_checkpoint(self.run.latest)
         self.agent.load_state_dict(payload["agent"])
         saved = payload["progress"]
-        self.progress = Progress(saved["step"], saved["episode"], saved["window"],
-                                 saved["best_score"], list(saved["threshold_checkpoints"]),
-                                 saved["wall_s"])
+        self.progress = Progress(**{f.name: saved[f.name] for f in fields(Progress)})
         self.rng.bit_generator.state = saved["rng"]["agent"]
         self.env.np_random.bit_generator.state = saved["rng"]["env"]
         torch.set_rng_state(saved["rng"]["torch"])
@@ -189,7 +178,7 @@ class Trainer:
         c, p, w = self.config, self.progress, self.window
         p.window += 1
         low, mean, high = min(w.returns), float(np.mean(w.returns)), max(w.returns)
-        counts = {k: w.hits.count(k) for k in ("pedestrian", "vehicle", "barrier", "none")}
+        counts = {k: w.hits.count(k) for k in OUTCOMES}
         self.windows_log.write({"window": p.window, "episode": p.episode, "step": p.step,
                                 "min": round(low, 6), "mean": round(mean, 6),
                                 "max": round(high, 6), **counts, "wall_s": round(wall, 3)})

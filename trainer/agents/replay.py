@@ -59,15 +59,12 @@ class SumTree:
         """Leaf index of each prefix-sum value, all values descending the tree together."""
         values = np.array(values, dtype=np.float64)
         node = np.zeros(len(values), dtype=np.int64)
-        while True:
+        for _ in range(self.leaves.bit_length() - 1):  # the tree is perfect: every path as deep
             left = 2 * node + 1
-            inner = left < len(self.nodes)
-            if not inner.any():
-                break
-            left_sum = self.nodes[np.where(inner, left, 0)]
-            go_right = inner & (values > left_sum)
+            left_sum = self.nodes[left]
+            go_right = values > left_sum
             values = np.where(go_right, values - left_sum, values)
-            node = np.where(inner, np.where(go_right, left + 1, left), node)
+            node = left + go_right
         return node - (self.leaves - 1)
 
 
