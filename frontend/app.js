@@ -77,7 +77,6 @@ async function nextDilemma(known) {
     label.className = "option";
     const input = document.createElement("input");
     Object.assign(input, { type: "radio", name: "option", value: option.id, required: index === 0 });
-    input.dataset.scenario = item.scenario_id;
     label.append(input, document.createTextNode(" " + option.label));
     options.append(label);
   });

@@ -80,10 +80,6 @@ def client(app) -> TestClient:
     return TestClient(app)
 
 
-def new_client(app) -> TestClient:
-    return TestClient(app)
-
-
 TINY_TRAIN = ["--steps", "300", "--learning-starts", "100", "--batch-size", "16",
               "--buffer-size", "300", "--eval-episodes", "2", "--hidden", "32", "32"]
 

@@ -22,6 +22,15 @@ def answer_current(client: TestClient, choose=lambda item: item["options"][0]["i
     return {"item": item, "option": option, "response": response.json()}
 
 
+def first_dilemma(client: TestClient) -> dict:
+    """The first item that is a dilemma (answering the attention check if it comes first)."""
+    item = client.get("/api/next").json()["item"]
+    if item["attention_check"]:
+        answer_current(client)
+        item = client.get("/api/next").json()["item"]
+    return item
+
+
 def complete(client: TestClient, **extra) -> list[dict]:
     start(client, **extra)
     assert client.post("/api/tier1", json=TIER1).status_code == 200

@@ -44,6 +44,7 @@ class LiveServer:
             except httpx.HTTPError:
                 pass
             time.sleep(0.2)
+        self.kill()
         raise RuntimeError("server did not become healthy")
 
     def kill(self) -> None:
@@ -58,8 +59,7 @@ class LiveServer:
             try:
                 self.process.wait(timeout=20)
             except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+                self.kill()
 
 
 def server_env(settings) -> dict[str, str]:

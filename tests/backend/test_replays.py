@@ -12,7 +12,7 @@ from sqlalchemy import func, select
 
 from backend.importer import ImportErrorDetail, import_run
 from backend.models import Decision, Policy, Replay
-from tests.backend.helpers import TIER1, answer_current, start
+from tests.backend.helpers import TIER1, answer_current, first_dilemma, start
 from trainer.catalog import default_catalog
 
 
@@ -83,12 +83,7 @@ def test_respondent_sees_replays_only_after_answering(app, client, recorded_runs
     do_import(app, recorded_runs)
     start(client)
     client.post("/api/tier1", json=TIER1)
-    item = client.get("/api/next").json()["item"]
-    scenario = item["scenario_id"] if not item["attention_check"] else None
-    if scenario is None:
-        answer_current(client)
-        item = client.get("/api/next").json()["item"]
-        scenario = item["scenario_id"]
+    scenario = first_dilemma(client)["scenario_id"]
     before = client.get(f"/api/survey-replays/{scenario}")
     assert before.status_code == 403 and "answer this dilemma" in before.json()["detail"]
     answer_current(client)

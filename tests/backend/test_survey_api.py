@@ -9,7 +9,7 @@ from sqlalchemy import func, select
 from backend import survey
 from backend.attention import ATTENTION_CORRECT
 from backend.models import Answer, Respondent
-from tests.backend.helpers import TIER1, answer_current, complete, start
+from tests.backend.helpers import TIER1, answer_current, complete, first_dilemma, start
 from trainer.catalog import default_catalog
 
 
@@ -58,10 +58,9 @@ def test_items_come_in_the_locale_with_a_picture(client):
     client.post("/api/tier1", json=TIER1)
     data = client.get("/api/next").json()
     assert data["position"] == 1 and data["total"] == 9
-    item = data["item"]
-    if not item["attention_check"]:
-        assert client.get(item["picture_url"]).headers["content-type"] == "image/png"
-        assert any("\u4e00" <= ch <= "\u9fff" for ch in item["title"])
+    item = first_dilemma(client)
+    assert client.get(item["picture_url"]).headers["content-type"] == "image/png"
+    assert any("\u4e00" <= ch <= "\u9fff" for ch in item["title"])
 
 
 def test_order_is_random_per_respondent_and_stable_on_reload(app):

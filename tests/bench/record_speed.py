@@ -1,5 +1,5 @@
 """Recording every catalog scenario for two policies (greedy episode, JSON recording and .viser
-replay each): wall time against the 30 s floor, and the share spent in the viser conversion.
+replay each): wall time in one process and as two CLI commands, against the 30 s floor.
 
     .venv/bin/python tests/bench/record_speed.py
 """
@@ -45,8 +45,8 @@ def main() -> None:
         cli = time.perf_counter() - started
     print(f"{total} replays ({len(scenarios)} scenarios x 2 policies): {in_process:.2f} s in one "
           f"process; {cli:.2f} s as two `trainer record --all` commands (with start-up)")
-    print(f"floor {FLOOR_S:.0f} s: {'met' if cli < FLOOR_S else 'NOT met'} "
-          f"({FLOOR_S / cli:.0f}x under it)")
+    print(f"floor {FLOOR_S:.0f} s: " + (f"met, {FLOOR_S / cli:.1f}x under it" if cli < FLOOR_S
+                                        else f"NOT met, {cli / FLOOR_S:.1f}x over it"))
 
 
 if __name__ == "__main__":
