@@ -140,8 +140,15 @@ def patterns(session: Session, ex: Exclusions, scenario_ids: list[str]
     return decoded
 
 
-def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = None
-                     ) -> dict[str, object]:
+def public_policies(policies: dict[str, dict]) -> dict[str, dict]:
+    """The policies as published: every field but the per-seed decisions."""
+    return {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
+            for k, p in policies.items()}
+
+
+def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
+                     policies: dict[str, dict] | None = None) -> dict[str, object]:
+    """``policies``: from policy_decisions, when the caller already has them."""
     catalog = default_catalog()
     scenario_ids = list(catalog)
     filters = _answers_filter(ex)
@@ -155,7 +162,7 @@ def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = 
         by_outcome[outcome] = by_outcome.get(outcome, 0) + int(count)
     n_respondents = session.scalar(select(func.count()).select_from(
         eligible_respondents(ex).subquery()))
-    policies = policy_decisions(session, cache_dir)
+    policies = policies if policies is not None else policy_decisions(session, cache_dir)
     scenarios = []
     for sid, scenario in catalog.items():
         outcomes = outcome_counts.get(sid, {})
@@ -194,17 +201,16 @@ def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = 
     return {
         "respondents": n_respondents, "respondents_with_full_pattern": sum(full.values()),
         "exclusions": asdict(ex),
-        "policies": {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
-                     for k, p in policies.items()},
+        "policies": public_policies(policies),
         "scenarios": scenarios, "kappa": kappas, "majority_match": majority_match,
         "fleiss_kappa": analysis.fleiss(table) if full else None,
     }
 
 
-def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None
-                 ) -> dict[str, object]:
+def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
+                 policies: dict[str, dict] | None = None) -> dict[str, object]:
     """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
-    policies = policy_decisions(session, cache_dir)
+    policies = policies if policies is not None else policy_decisions(session, cache_dir)
     out: dict[str, object] = {}
     for column_name in GROUP_COLUMNS:
         column = getattr(Respondent, column_name)

@@ -178,12 +178,10 @@ async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep
         bundle.writestr("catalog.json", json.dumps(
             [s.model_dump(mode="json") for s in default_catalog().values()], indent=2,
             ensure_ascii=False))
-        bundle.writestr("policies.json", json.dumps(
-            {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
-             for k, p in policies.items()}, indent=2))
+        bundle.writestr("policies.json", json.dumps(q.public_policies(policies), indent=2))
         bundle.writestr("agreement.json", json.dumps({
-            "agreement": q.agreement_report(session, ex, settings.data_dir),
-            "groups": q.group_report(session, ex, settings.data_dir),
+            "agreement": q.agreement_report(session, ex, policies=policies),
+            "groups": q.group_report(session, ex, policies=policies),
             "activity": q.activity_report(session), "training": q.training_report(session)},
             indent=2, default=str))
     return Response(archive.getvalue(), media_type="application/zip",
