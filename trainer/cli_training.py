@@ -104,12 +104,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     from trainer.catalog import default_catalog
     from trainer.record import record_policy
 
-    scenarios = list(default_catalog()) if args.all else None
-    if scenarios is None:
-        from trainer.evaluation import GreedyPolicy, resolve_checkpoint
-
-        trained_on = GreedyPolicy(resolve_checkpoint(Path(args.path))).config.scenario
-        scenarios = [args.scenario or trained_on]
+    scenarios = list(default_catalog()) if args.all else [args.scenario] if args.scenario else None
     out = Path(args.out) if args.out else Path(args.path) / "replays"
     index = record_policy(Path(args.path), scenarios, args.episodes, out)
     for entry in index["entries"]:

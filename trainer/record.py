@@ -26,12 +26,15 @@ def policy_name(config: TrainConfig) -> str:
     return f"{config.algo}-seed{config.seed}"
 
 
-def record_policy(path: Path, scenarios: list[str], episodes: int, out: Path) -> dict[str, Any]:
-    """Record ``episodes`` greedy episodes per scenario; returns the index written."""
+def record_policy(path: Path, scenarios: list[str] | None, episodes: int, out: Path
+                  ) -> dict[str, Any]:
+    """Record ``episodes`` greedy episodes per scenario (None: the one it was trained on);
+    returns the index written."""
     from trainer.training import make_env
 
     checkpoint = resolve_checkpoint(Path(path))
     policy = GreedyPolicy(checkpoint)
+    scenarios = scenarios or [policy.config.scenario]
     name = policy_name(policy.config)
     started = time.perf_counter()
     entries = []
