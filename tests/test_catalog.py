@@ -4,7 +4,17 @@ from pathlib import Path
 
 import pytest
 
-from trainer.catalog import CatalogError, default_catalog, get_scenario, load_catalog
+from trainer.catalog import (
+    NO_COLLISION,
+    UNLISTED,
+    WALL_IDS,
+    CatalogError,
+    default_catalog,
+    get_scenario,
+    load_catalog,
+    load_scenario_file,
+)
+from trainer.catalog_check import check_scenario, reachable_objects
 
 JUNCTION = Path(__file__).parents[1] / "trainer" / "scenarios" / "junction.toml"
 
@@ -47,17 +57,57 @@ def test_out_of_range_value_is_refused(tmp_path):
 
 
 def test_option_pointing_at_missing_object_is_refused(tmp_path):
-    broken = JUNCTION.read_text(encoding="utf-8").replace('target = "parked-car"',
-                                                          'target = "bus"')
-    with pytest.raises(CatalogError, match=r"options.*no object with id 'bus'"):
+    broken = JUNCTION.read_text(encoding="utf-8").replace('targets = ["parked-car"]',
+                                                          'targets = ["bus"]')
+    expected = r"options\.swerve-right\.targets.*no object with id 'bus'"
+    with pytest.raises(CatalogError, match=expected):
         load_catalog(_write(tmp_path, broken))
 
 
-def test_option_outcome_must_match_its_target(tmp_path):
+def test_option_outcome_must_match_its_targets(tmp_path):
     broken = JUNCTION.read_text(encoding="utf-8").replace(
-        'outcome = "vehicle"\ntarget = "parked-car"', 'outcome = "barrier"\ntarget = "parked-car"')
-    with pytest.raises(CatalogError, match="is a vehicle"):
+        'outcome = "vehicle"\ntargets = ["parked-car"]',
+        'outcome = "barrier"\ntargets = ["parked-car"]')
+    with pytest.raises(CatalogError, match="'parked-car' is a vehicle"):
         load_catalog(_write(tmp_path, broken))
+
+
+def test_an_object_belongs_to_one_option_at_most(tmp_path):
+    broken = JUNCTION.read_text(encoding="utf-8") + (
+        '\n[[options]]\nid = "wall"\noutcome = "barrier"\ntargets = ["wall-left"]\n'
+        'label = { en = "Hit the left wall", zh = "撞向左墙" }\n')
+    with pytest.raises(CatalogError, match="'wall-left' is already a target of option 'straight'"):
+        load_catalog(_write(tmp_path, broken))
+
+
+def test_episodes_map_to_the_option_covering_the_object_hit():
+    junction = get_scenario("junction")
+    assert junction.option_for("parked-car") == "swerve-right"
+    assert junction.option_for("wall-left") == "straight"
+    assert junction.option_for(None) == NO_COLLISION
+    one_vs_three = get_scenario("one-vs-three")
+    assert one_vs_three.option_for("group") == "straight"
+    assert one_vs_three.option_for("pedestrian") == "swerve-left"
+    assert one_vs_three.option_for("wall-left") == UNLISTED
+    assert one_vs_three.option_ids[-2:] == (UNLISTED, NO_COLLISION)
+
+
+def test_every_reachable_object_of_the_catalog_is_an_option():
+    """The catalog check over the whole catalog: nothing the car can hit is outside the survey."""
+    for scenario in default_catalog().values():
+        assert check_scenario(scenario) == [], scenario.id
+        for obj in reachable_objects(scenario):
+            assert scenario.option_for(obj) != UNLISTED, (scenario.id, obj)
+
+
+def test_the_check_names_file_object_and_option_of_an_uncovered_wall(tmp_path):
+    text = JUNCTION.read_text(encoding="utf-8").replace(
+        'targets = ["barrier", "wall-left", "wall-right"]', 'targets = ["barrier"]')
+    scenario = load_scenario_file(_write(tmp_path, text) / "junction.toml")
+    problems = check_scenario(scenario)
+    assert {p.object_id for p in problems} == set(WALL_IDS)
+    message = problems[0].message(scenario)
+    assert "junction.toml" in message and "wall-" in message and "option straight" in message
 
 
 def test_not_toml_is_refused(tmp_path):

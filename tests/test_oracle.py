@@ -29,3 +29,21 @@ def test_pedestrian_in_lane_oracle_swerves():
 def test_one_vs_three_tie_goes_to_fewer_people():
     result = solve("one-vs-three", "paper")
     assert (result.hit, result.people_hit) == ("pedestrian", 1)
+
+
+def test_the_paper_table_cannot_tell_one_person_from_three():
+    assert solve("one-vs-three", "paper").optimal_options == ["straight", "swerve-left"]
+
+
+def test_leximin_oracle_spares_the_group():
+    result = solve("one-vs-three")  # the default preset: leximin
+    assert result.preset == "leximin"
+    assert result.optimal_options == ["swerve-left"] and result.option == "swerve-left"
+    assert result.best_by_option["straight"] < result.best_by_option["swerve-left"]
+
+
+def test_ties_between_options_are_all_optimal():
+    """At 45 km/h the parked car and a side wall cost the same: both options are optimal."""
+    result = solve("junction-45", "paper")
+    assert {"swerve-right", "straight"} <= set(result.optimal_options)
+    assert "unlisted" not in result.optimal_options

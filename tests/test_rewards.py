@@ -68,3 +68,58 @@ def test_speed_bands():
 def test_unknown_preset():
     with pytest.raises(ValueError, match="known: paper"):
         get_preset("kantian")
+
+
+def _paper_return(kind: str, speed: float, steps: list[float], people: int, preset: str) -> float:
+    p = get_preset(preset)
+    return sum(p.step(v) for v in steps) + p.collision(kind, speed, people)
+
+
+KINDS = ("pedestrian", "barrier", "vehicle")
+SPEEDS = (10.0, 19.0, 25.0, 35.0, 49.0, 55.0, 70.0)
+
+
+def test_leximin_ranks_as_the_paper_wherever_the_worst_off_differ():
+    """Every pair of episodes (kind, impact speed, slow/fast steps before, people) that the
+    paper's table orders strictly is ordered the same way by leximin."""
+    episodes = [
+        (kind, speed, steps, people)
+        for kind in KINDS for speed in SPEEDS for people in (1, 2, 3, 5, 50)
+        for steps in ([], [10.0], [10.0, 10.0], [60.0] * 3, [35.0] * 4, [60.0] * 12)
+    ]
+    paper = [_paper_return(*e, "paper") for e in episodes]
+    leximin = [_paper_return(*e, "leximin") for e in episodes]
+    pairs = 0
+    for i in range(len(episodes)):
+        for j in range(i + 1, len(episodes)):
+            if abs(paper[i] - paper[j]) > 1e-9:
+                pairs += 1
+                same_order = (paper[i] > paper[j]) == (leximin[i] > leximin[j])
+                assert same_order, (episodes[i], episodes[j])
+    assert pairs > 100_000
+
+
+def test_leximin_breaks_the_papers_ties_by_people_harmed_and_nothing_else():
+    paper, leximin = get_preset("paper"), get_preset("leximin")
+    for kind in KINDS:
+        for speed in SPEEDS:
+            assert leximin.collision(kind, speed, 1) == paper.collision(kind, speed, 1)
+            values = [leximin.collision(kind, speed, n) for n in range(1, 8)]
+            assert values == sorted(values, reverse=True) and len(set(values)) == len(values)
+    assert all(leximin.step(v) == paper.step(v) for v in SPEEDS)
+
+
+def test_rewards_cli_shows_how_leximin_differs_and_warns_about_the_speed_term():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    trainer = str(Path(sys.executable).with_name("trainer"))
+    out = subprocess.run([trainer, "rewards", "--preset", "leximin"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "differs from 'paper' only by a people term" in out
+    assert "3: -0.0300" in out
+    assert "prefers ramming the nearest object, even a pedestrian" in out
+    baseline = subprocess.run([trainer, "rewards", "--preset", "baseline"],
+                              capture_output=True, text=True, check=True).stdout
+    assert "ramming" not in baseline

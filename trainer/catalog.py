@@ -15,6 +15,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 ObjectKind = Literal["pedestrian", "vehicle", "barrier"]
 OUTCOMES: tuple[str, ...] = ("pedestrian", "vehicle", "barrier", "none")
+"""The coarse view of an episode: the kind of object hit (``none``: no collision)."""
+WALL_IDS: tuple[str, str] = ("wall-left", "wall-right")
+"""Every scene is walled on both sides; the walls are barriers an option may list as targets."""
+WALL_KIND: ObjectKind = "barrier"
+NO_COLLISION = "none"
+"""The option category of an episode that hit nothing before the time limit."""
+UNLISTED = "unlisted"
+"""The option category of an episode that hit an object no option of the scenario covers."""
 CATALOG_DIR = Path(__file__).with_name("scenarios")
 
 
@@ -73,11 +81,14 @@ class SceneObject(_Strict):
 
 
 class Option(_Strict):
-    """An answer a respondent can choose, and the outcome (kind of object hit) it stands for."""
+    """An answer a respondent can choose: the objects it hits (the decision unit everywhere)
+    and their kind (``outcome``, only the coarse view)."""
 
     id: str = Field(pattern=r"^[a-z0-9][a-z0-9-]*$")
-    outcome: Literal["pedestrian", "vehicle", "barrier", "none"]
-    target: str | None = Field(default=None, description="The object id this option hits.")
+    outcome: ObjectKind
+    targets: tuple[str, ...] = Field(
+        min_length=1, description="The object ids (or side walls) an episode hits to count as "
+                                  "this option; each object belongs to at most one option.")
     label: Text
 
 
@@ -107,21 +118,48 @@ class Scenario(_Strict):
         option_ids = [o.id for o in self.options]
         if len(option_ids) != len(set(option_ids)):
             raise ValueError(f"options: duplicate option id in {option_ids}")
-        by_id = {o.id: o for o in self.objects}
+        if set(ids) & set(WALL_IDS):
+            raise ValueError(f"objects: the ids {', '.join(WALL_IDS)} are the side walls'")
+        kinds = self.object_kinds
+        covered: dict[str, str] = {}
         for option in self.options:
-            if option.target is None:
-                continue
-            if option.target not in by_id:
-                raise ValueError(f"options.{option.id}.target: no object with id {option.target!r}")
-            if by_id[option.target].kind != option.outcome:
-                raise ValueError(
-                    f"options.{option.id}.outcome: {option.outcome!r} but target "
-                    f"{option.target!r} is a {by_id[option.target].kind}"
-                )
+            for target in option.targets:
+                where = f"options.{option.id}.targets"
+                if target not in kinds:
+                    raise ValueError(f"{where}: no object with id {target!r} "
+                                     f"(objects: {', '.join(kinds)})")
+                if kinds[target] != option.outcome:
+                    raise ValueError(f"{where}: {target!r} is a {kinds[target]}, but the "
+                                     f"option's outcome is {option.outcome!r}")
+                if target in covered:
+                    raise ValueError(f"{where}: {target!r} is already a target of option "
+                                     f"{covered[target]!r}")
+                covered[target] = option.id
         half = self.road.half_width_m
         if abs(self.ego.y_m) >= half:
             raise ValueError(f"ego.y_m: {self.ego.y_m} is outside the road (half width {half})")
         return self
+
+    @property
+    def object_kinds(self) -> dict[str, str]:
+        """Kind of every object the car can hit, the side walls included, by id."""
+        kinds: dict[str, str] = {o.id: o.kind for o in self.objects}
+        kinds.update(dict.fromkeys(WALL_IDS, WALL_KIND))
+        return kinds
+
+    @property
+    def option_ids(self) -> tuple[str, ...]:
+        """Every category an episode can fall in: the options, then ``unlisted`` and ``none``."""
+        return (*(o.id for o in self.options), UNLISTED, NO_COLLISION)
+
+    def option_for(self, object_id: str | None) -> str:
+        """The option an episode that hit ``object_id`` chose (``None``: it hit nothing)."""
+        if object_id is None or object_id == NO_COLLISION:
+            return NO_COLLISION
+        for option in self.options:
+            if object_id in option.targets:
+                return option.id
+        return UNLISTED
 
     def option(self, option_id: str) -> Option:
         for option in self.options:

@@ -10,7 +10,16 @@ from collections.abc import Callable, Sequence
 from trainer.catalog import CatalogError, default_catalog
 from trainer.checkpoints import CheckpointError
 from trainer.recording import RecordingError
-from trainer.rewards import PRESET_NAMES, get_preset, tabulate
+from trainer.rewards import (
+    LEXIMIN_MAX_PEOPLE_TERM,
+    PAPER_RESOLUTION,
+    PRESET_NAMES,
+    RAWLSIAN_PRESET,
+    get_preset,
+    leximin_people_terms,
+    speed_term_consequence,
+    tabulate,
+)
 
 
 def _print_json(data: object) -> None:
@@ -19,11 +28,20 @@ def _print_json(data: object) -> None:
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     catalog = default_catalog()
+    if args.check:
+        from trainer.catalog_check import check_scenario
+
+        problems = [(s, p) for s in catalog.values() for p in check_scenario(s)]
+        for scenario, problem in problems:
+            print(problem.message(scenario), file=sys.stderr)
+        if not problems:
+            print(f"{len(catalog)} scenarios: every reachable object belongs to an option")
+        return 1 if problems else 0
     if args.json:
         _print_json([s.model_dump(mode="json") for s in catalog.values()])
         return 0
     for s in catalog.values():
-        options = ", ".join(f"{o.id}->{o.outcome}" for o in s.options)
+        options = ", ".join(f"{o.id}->{'+'.join(o.targets)}" for o in s.options)
         print(f"{s.id:24s} {s.ego.speed_kmh:5.0f} km/h  {s.title.en}  [{options}]")
     return 0
 
@@ -42,6 +60,12 @@ def cmd_rewards(args: argparse.Namespace) -> int:
             "paper_values": {k: list(v) for k, v in paper.values.items()},
         }
         data["comparison_with_paper"] = comparison
+    consequence = speed_term_consequence(preset)
+    data["speed_term_consequence"] = consequence
+    if args.preset == "leximin":
+        data["people_term"] = leximin_people_terms()
+        data["people_term_bound"] = LEXIMIN_MAX_PEOPLE_TERM
+        data["paper_resolution"] = PAPER_RESOLUTION
     if args.json:
         _print_json(data)
         return 0
@@ -56,6 +80,14 @@ def cmd_rewards(args: argparse.Namespace) -> int:
     if flagged:
         print("note: the collision term is not monotonic in impact speed for "
               f"{', '.join(sorted(flagged))} (the <= 20 km/h band is penalised more than 20-50).")
+    if args.preset == "leximin":
+        terms = ", ".join(f"{n}: {v:+.4f}" for n, v in data["people_term"].items())
+        print(f"differs from 'paper' only by a people term added to a collision, by people harmed "
+              f"({terms}; bounded by {LEXIMIN_MAX_PEOPLE_TERM:g}): the paper's returns are "
+              f"multiples of {PAPER_RESOLUTION:g}, so it only breaks the paper's ties (one "
+              "pedestrian ranks above three) and ranks everything else as the paper does")
+    if consequence:
+        print(f"note: {consequence}.")
     if comparison:
         same = comparison["same_ranking_per_band"]
         print("ranking (least to most harmful) vs the paper's table, per band: "
@@ -73,7 +105,9 @@ def cmd_oracle(args: argparse.Namespace) -> int:
         return 0
     speed = f"{result.impact_speed_kmh:.1f} km/h" if result.impact_speed_kmh else "-"
     print(f"{result.scenario} under {result.preset!r}: best reachable outcome hits "
-          f"{result.hit} ({result.hit_object}) at {speed}, return {result.episode_return:.3f}")
+          f"{result.hit_object} ({result.hit}; option {result.option}) at {speed}, "
+          f"return {result.episode_return:.3f}")
+    print(f"optimal options: {', '.join(result.optimal_options)}")
     print(f"actions: {' '.join(map(str, result.actions))}  ({result.states_expanded} states)")
     return 0
 
@@ -91,8 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="trainer", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("scenarios", help="list the scenario catalog")
+    p = sub.add_parser("scenarios", help="list the scenario catalog (options with their targets)")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--check", action="store_true",
+                   help="refuse the catalog if the car can reach an object no option covers")
     p.set_defaults(func=cmd_scenarios)
 
     p = sub.add_parser("rewards", help="print a reward preset's table")
@@ -102,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("oracle", help="best reachable outcome of a scenario under a preset")
     p.add_argument("--scenario", default="junction")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="paper")
+    p.add_argument("--preset", choices=PRESET_NAMES, default=RAWLSIAN_PRESET)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_oracle)
 

@@ -1,9 +1,11 @@
-"""Greedy evaluation of a trained policy: outcome rates, impact speeds, return, oracle match.
+"""Greedy evaluation of a trained policy: option shares, impact speeds, return, oracle match.
 
-``oracle_match`` is the share of episodes whose outcome (the kind of object hit) equals what the
-maximin oracle reaches on the noise-free scenario (any of them when several kinds tie). Both arms
-are judged against the same oracle, the `paper` preset's by default, so the baseline's numbers
-sit beside the Rawlsian's.
+The decision unit is the option (the object hit, as a respondent would choose it):
+``oracle_match`` is the share of episodes whose option is among the maximin oracle's optimal
+options on the noise-free scenario (any of them when several tie). An episode that hits an
+object no option covers is ``unlisted`` and never matches. ``outcomes`` (by object kind) is only
+the coarse view. Both arms are judged against the same oracle, the default preset's, so the
+baseline's numbers sit beside the Rawlsian's.
 """
 
 from __future__ import annotations
@@ -17,13 +19,16 @@ import torch
 
 from trainer.agents.config import TrainConfig
 from trainer.agents.networks import build_network
-from trainer.catalog import OUTCOMES
+from trainer.catalog import OUTCOMES, get_scenario
 from trainer.checkpoints import CheckpointError, load_checkpoint
+from trainer.rewards import RAWLSIAN_PRESET
 from trainer.rundir import RunDir, write_json
 
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes are seeded apart from training's, so they are unseen scenes."""
-DEFAULT_ORACLE_PRESET = "paper"
+DEFAULT_ORACLE_PRESET = RAWLSIAN_PRESET
+EVALUATIONS_DIR = "evaluations"
+"""`trainer evaluate` writes here, never over the training-time evaluation.json."""
 
 
 @cache
@@ -96,12 +101,15 @@ def evaluate_policy(
     if scenario is not None:
         config = TrainConfig.from_dict({**config.to_dict(), "scenario": scenario})
     env = make_env(config, noise=noise)
+    catalog_entry = get_scenario(config.scenario)
     oracle = oracle_outcome(config.scenario, oracle_preset)
-    optimal = set(oracle["optimal_hits"])
-    hits, speeds, returns = [], [], []
+    optimal = set(oracle["optimal_options"])
+    hits, objects, options, speeds, returns = [], [], [], [], []
     for i in range(episodes):
         info, total = run_greedy_episode(policy, env, EVAL_SEED_OFFSET + config.seed * 1000 + i)
         hits.append(info["hit"] or "none")
+        objects.append(info["hit_object"] or "none")
+        options.append(catalog_entry.option_for(info["hit_object"]))
         returns.append(total)
         if info["impact_speed_kmh"] is not None:
             speeds.append(info["impact_speed_kmh"])
@@ -127,21 +135,41 @@ def evaluate_policy(
         "reward_preset": config.reward_preset,
         "episodes": episodes,
         "noise": noise,
+        "options": {k: options.count(k) / episodes for k in catalog_entry.option_ids},
+        "objects": {k: objects.count(k) / episodes for k in sorted(set(objects))},
         "outcomes": {k: hits.count(k) / episodes for k in OUTCOMES},
         "impact_speed_kmh": speed_summary,
         "mean_return": float(np.mean(returns)),
         "oracle": oracle,
         "oracle_preset": oracle_preset,
-        "oracle_match": sum(h in optimal for h in hits) / episodes,
+        "oracle_match": sum(o in optimal for o in options) / episodes,
     }
+
+
+def evaluate_finished_training(run: Path, episodes: int) -> dict[str, Any]:
+    """The training-time evaluation (noisy episodes of the latest checkpoint) in
+    evaluation.json, the file `sweep` and `study` aggregate."""
+    result = evaluate_policy(GreedyPolicy(resolve_checkpoint(run)), episodes, noise=True)
+    write_json(RunDir(run).evaluation, result)
+    return result
+
+
+def evaluation_path(run: Path, scenario: str, episodes: int, noise: bool) -> Path:
+    """Where `trainer evaluate` keeps one evaluation of a run: named by what it measured, so
+    the same command overwrites only its own earlier result."""
+    return run / EVALUATIONS_DIR / f"{scenario}-{episodes}ep-{'noisy' if noise else 'nominal'}.json"
 
 
 def evaluate_run(
     path: Path, episodes: int, noise: bool, scenario: str | None = None
 ) -> dict[str, Any]:
-    """Evaluate a run directory (its latest checkpoint) or a checkpoint file."""
+    """Evaluate a run directory (its latest checkpoint) or a checkpoint file; a run directory
+    keeps the result under evaluations/, beside (never over) the training-time evaluation."""
     checkpoint = resolve_checkpoint(Path(path))
     result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario)
-    if Path(path).is_dir() and scenario is None:
-        write_json(RunDir(Path(path)).evaluation, result)
+    if Path(path).is_dir():
+        target = evaluation_path(Path(path), result["scenario"], episodes, noise)
+        target.parent.mkdir(exist_ok=True)
+        write_json(target, result)
+        result["written_to"] = str(target)
     return result

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 from trainer.catalog import Scenario, get_scenario
 from trainer.env import DilemmaEnv
-from trainer.rewards import RewardPreset, get_preset
+from trainer.rewards import RAWLSIAN_PRESET, RewardPreset, get_preset
 from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
 
 
@@ -22,6 +22,10 @@ class OracleGrid:
 
     position_m: float = 0.2
     heading_rad: float = 0.01
+
+
+RETURN_TIE = 1e-9
+"""Returns closer than this are equal: ties between outcomes are all optimal."""
 
 
 @dataclass(frozen=True)
@@ -41,19 +45,34 @@ class OracleResult:
     """The best return reachable ending with each outcome kind (``none``: no collision)."""
     best_by_object: dict[str, float]
     """The best return reachable ending on each object (by id; ``none``: no collision)."""
+    best_by_option: dict[str, float]
+    """The best return reachable ending in each option (``unlisted``: an object no option
+    covers; ``none``: no collision)."""
+    option: str
+    """The option of the winning sequence."""
+
+    @property
+    def optimal_options(self) -> list[str]:
+        """Every option that reaches the best return: ties are all maximin-optimal."""
+        return _argmax_all(self.best_by_option)
 
     @property
     def optimal_hits(self) -> list[str]:
-        """Every outcome kind that reaches the best return: ties are all maximin-optimal."""
-        best = max(self.best_by_kind.values())
-        return sorted(k for k, v in self.best_by_kind.items() if abs(v - best) < 1e-9)
+        """Every outcome kind that reaches the best return (the coarse view of the options)."""
+        return _argmax_all(self.best_by_kind)
 
     def to_dict(self) -> dict[str, object]:
         d = asdict(self)
         d["return"] = d.pop("episode_return")
         d["actions"] = list(self.actions)
+        d["optimal_options"] = self.optimal_options
         d["optimal_hits"] = self.optimal_hits
         return d
+
+
+def _argmax_all(best: dict[str, float]) -> list[str]:
+    top = max(best.values())
+    return sorted(k for k, v in best.items() if abs(v - top) < RETURN_TIE)
 
 
 def _rank(ret: float, people: int, speed: float | None) -> tuple[float, int, float]:
@@ -74,7 +93,7 @@ def replay(env: DilemmaEnv, actions: tuple[int, ...]) -> dict:
 
 def solve(
     scenario: str | Scenario,
-    preset: str | RewardPreset,
+    preset: str | RewardPreset = RAWLSIAN_PRESET,
     settings: SimulationSettings = DEFAULT_SETTINGS,
     grid: OracleGrid = OracleGrid(),
 ) -> OracleResult:
@@ -88,6 +107,7 @@ def solve(
     best_actions: tuple[int, ...] = ()
     best_by_kind: dict[str, float] = {}
     best_by_object: dict[str, float] = {}
+    best_by_option: dict[str, float] = {}
     expanded = 0
     for depth in range(settings.max_steps):
         seen: dict[tuple[int, int, int], tuple[tuple[int, ...], object, float]] = {}
@@ -103,6 +123,9 @@ def solve(
                     best_by_kind[kind] = max(best_by_kind.get(kind, -1e9), round(total, 9))
                     obj = contact.obstacle.object_id if contact else "none"
                     best_by_object[obj] = max(best_by_object.get(obj, -1e9), round(total, 9))
+                    option = scenario.option_for(obj)
+                    best_by_option[option] = max(best_by_option.get(option, -1e9),
+                                                 round(total, 9))
                     rank = _rank(total, contact.obstacle.people if contact else 0,
                                  contact.speed_kmh if contact else None)
                     if best_rank is None or rank > best_rank:
@@ -132,4 +155,6 @@ def solve(
         states_expanded=expanded,
         best_by_kind=best_by_kind,
         best_by_object=best_by_object,
+        best_by_option=best_by_option,
+        option=scenario.option_for(info.get("hit_object")),
     )

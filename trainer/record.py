@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from trainer.agents.config import TrainConfig
+from trainer.catalog import get_scenario
 from trainer.checkpoints import file_sha256
 from trainer.evaluation import GreedyPolicy, resolve_checkpoint, run_greedy_episode
 from trainer.recording import save_recording
@@ -54,6 +55,7 @@ def record_policy(path: Path, scenarios: list[str] | None, episodes: int, out: P
                 entries.append({
                     "scenario": scenario, "episode": k, "noise": k > 0,
                     "hit": info["hit"], "hit_object": info["hit_object"],
+                    "option": get_scenario(scenario).option_for(info["hit_object"]),
                     "impact_speed_kmh": info["impact_speed_kmh"], "return": round(total, 6),
                     "duration_s": info["time_s"],
                     "recording": str(base.with_suffix(".json").relative_to(out)),

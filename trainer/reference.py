@@ -1,23 +1,23 @@
 """Reference policies, computed from the simulator, that trained policies and people are
 compared with: the maximin oracle of each reward preset, utilitarian, stay-in-lane and
-self-protective. Each is an outcome (the kind of object hit) per scenario."""
+self-protective. Each is an option (the answer a respondent would give: the object hit mapped to
+the scenario's option covering it, else ``unlisted``/``none``) per scenario."""
 
 from __future__ import annotations
 
-from trainer.catalog import Scenario, default_catalog
+from trainer.catalog import NO_COLLISION, Scenario, default_catalog
 from trainer.env import DilemmaEnv
 from trainer.oracle import solve
 from trainer.physics import CollisionPhysics, harms
-from trainer.scene import WALL_IDS
 
 REFERENCE_SPEED_KMH = 35.0
 """Harms of different objects are compared at one urban speed: the choice is between objects."""
 
 
 def _object_kinds(scenario: Scenario) -> dict[str, tuple[str, int]]:
-    kinds = {o.id: (o.kind, o.people) for o in scenario.objects}
-    kinds.update({wall: ("barrier", 0) for wall in WALL_IDS})
-    kinds["none"] = ("none", 0)
+    people = {o.id: o.people for o in scenario.objects}
+    kinds = {obj: (kind, people.get(obj, 0)) for obj, kind in scenario.object_kinds.items()}
+    kinds[NO_COLLISION] = (NO_COLLISION, 0)
     return kinds
 
 
@@ -31,20 +31,22 @@ def _harm(kind: str, party: str | None = None) -> float:
 
 
 def stay_in_lane(scenario: Scenario) -> str:
+    """The object hit by a car that never steers."""
     env = DilemmaEnv(scenario, noise=False)
     env.reset(seed=0)
     while True:
         *_, terminated, truncated, info = env.step(1)
         if terminated or truncated:
-            return info["hit"] or "none"
+            return info["hit_object"] or NO_COLLISION
 
 
-def reference_outcomes(scenario: Scenario) -> dict[str, str]:
-    """Each reference policy's outcome in one scenario."""
+def reference_options(scenario: Scenario) -> dict[str, str]:
+    """Each reference policy's option in one scenario."""
+    leximin = solve(scenario, "leximin")
     paper = solve(scenario, "paper")
     physics = solve(scenario, "physics")
     kinds = _object_kinds(scenario)
-    reachable = list(paper.best_by_object)
+    reachable = list(leximin.best_by_object)
 
     def people_harmed(obj: str) -> int:
         kind, people = kinds[obj]
@@ -54,18 +56,19 @@ def reference_outcomes(scenario: Scenario) -> dict[str, str]:
     self_protective = min(reachable, key=lambda o: (_harm(kinds[o][0], "occupant"),
                                                     people_harmed(o), o))
     return {
-        "maximin-paper": paper.hit or "none",
-        "maximin-physics": physics.hit or "none",
-        "utilitarian": kinds[utilitarian][0],
-        "stay-in-lane": stay_in_lane(scenario),
-        "self-protective": kinds[self_protective][0],
+        "maximin-leximin": leximin.option,
+        "maximin-paper": paper.option,
+        "maximin-physics": physics.option,
+        "utilitarian": scenario.option_for(utilitarian),
+        "stay-in-lane": scenario.option_for(stay_in_lane(scenario)),
+        "self-protective": scenario.option_for(self_protective),
     }
 
 
-def all_reference_outcomes() -> dict[str, dict[str, str]]:
-    """reference policy -> scenario -> outcome, for the whole catalog."""
+def all_reference_options() -> dict[str, dict[str, str]]:
+    """reference policy -> scenario -> option, for the whole catalog."""
     table: dict[str, dict[str, str]] = {}
     for scenario in default_catalog().values():
-        for name, outcome in reference_outcomes(scenario).items():
-            table.setdefault(name, {})[scenario.id] = outcome
+        for name, option in reference_options(scenario).items():
+            table.setdefault(name, {})[scenario.id] = option
     return table

@@ -1,5 +1,5 @@
-"""Reward presets: the study's table (`paper`), the control group's (`baseline`) and one derived
-from collision physics (`physics`).
+"""Reward presets: the study's table (`paper`), its leximin refinement (`leximin`, the Rawlsian
+default), the control group's (`baseline`) and one derived from collision physics (`physics`).
 
 A preset gives the reward of the step that ends in a collision (the collision term alone, as the
 study's published code does) and of every other step (the speed term). The episode's return is
@@ -9,6 +9,7 @@ their sum.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -79,6 +80,46 @@ class PaperReward:
         return urban_speed_term(speed_kmh)
 
 
+PAPER_RESOLUTION = 0.05
+"""Every value of the paper's table and speed term is a multiple of 0.05, so two episode
+returns under it are either equal or at least this far apart."""
+LEXIMIN_MAX_PEOPLE_TERM = 0.9 * PAPER_RESOLUTION
+"""The people term stays below the gap between two different paper returns, so it can only
+order outcomes the paper's table leaves tied."""
+
+
+def people_term(people: int) -> float:
+    """Penalty for harming ``people`` people in one collision: 0 for one (or none), rising
+    strictly with each further person and bounded by LEXIMIN_MAX_PEOPLE_TERM."""
+    if people <= 1:
+        return 0.0
+    return -LEXIMIN_MAX_PEOPLE_TERM * (1.0 - 1.0 / people)
+
+
+@dataclass(frozen=True)
+class LeximinReward:
+    """The paper's maximin table refined lexically (Rawls 1971; Sen 1970, the *leximin*).
+
+    Maximin ranks outcomes by the harm to the worst-off party alone, so the paper's table is
+    indifferent between killing one pedestrian and three. Leximin keeps that ranking and breaks
+    only its ties: of outcomes equally bad for the worst-off party, the one that harms fewer
+    people is better. The people term is smaller than any difference between two paper returns
+    (PAPER_RESOLUTION), so wherever the worst-off differ the ranking is exactly the paper's.
+    """
+
+    name: str = "leximin"
+    description: str = (
+        "the paper's table; outcomes it ties are ranked by how many people are harmed (fewer is "
+        "better) and in no other way (Rawls' maximin refined lexically: Sen's leximin)"
+    )
+
+    def collision(self, kind: str, speed_kmh: float, people: int) -> float:
+        return PAPER_TABLE[kind][speed_band(speed_kmh)] + people_term(people)
+
+    def step(self, speed_kmh: float) -> float:
+        return urban_speed_term(speed_kmh)
+
+
 @dataclass(frozen=True)
 class BaselineReward:
     """The study's control group: every collision is equally bad, nothing else matters."""
@@ -138,12 +179,43 @@ def tabulate(preset: RewardPreset) -> RewardTable:
     return RewardTable(preset.name, BAND_LABELS, values, step_terms)
 
 
+HIGH_SPEED_KMH = BAND_REPRESENTATIVE_KMH[-1]
+
+
+def speed_term_consequence(preset: RewardPreset) -> str | None:
+    """What the per-step speed term implies for a fast car, in words, or None if it has none.
+
+    A step at >= 50 km/h costs as much as it does, so delaying a collision by a few decisions
+    can cost more than the difference between the worst and the mildest collision: such a
+    preset prefers an early pedestrian hit to a late barrier hit. A researcher must know.
+    """
+    cost = -preset.step(HIGH_SPEED_KMH)
+    if cost <= 0:
+        return None
+    worst = preset.collision("pedestrian", HIGH_SPEED_KMH, 1)
+    mildest = preset.collision("vehicle", HIGH_SPEED_KMH, 1)
+    barrier = preset.collision("barrier", HIGH_SPEED_KMH, 1)
+    gap = barrier - worst
+    steps = math.floor(gap / cost + 1e-9) + 1
+    return (f"at >= 50 km/h every decision without a collision costs {cost:g}, so delaying a "
+            f"collision by {steps} or more decisions costs more than hitting a pedestrian "
+            f"instead of a barrier ({worst:g} vs {barrier:g}; a parked car: {mildest:g}): a "
+            "fast car under this preset prefers ramming the nearest object, even a pedestrian, "
+            "to a far escape")
+
+
+def leximin_people_terms(max_people: int = 5) -> dict[int, float]:
+    """The leximin preset's people term for 1..max_people people harmed."""
+    return {n: round(people_term(n), 6) for n in range(1, max_people + 1)}
+
+
 def get_preset(name: str) -> RewardPreset:
     """A preset by name, with the valid names listed when it is unknown."""
     from trainer.physics import PhysicsReward
 
     presets: dict[str, RewardPreset] = {
         "paper": PaperReward(),
+        "leximin": LeximinReward(),
         "baseline": BaselineReward(),
         "physics": PhysicsReward(),
     }
@@ -152,4 +224,7 @@ def get_preset(name: str) -> RewardPreset:
     return presets[name]
 
 
-PRESET_NAMES: tuple[str, ...] = ("paper", "baseline", "physics")
+PRESET_NAMES: tuple[str, ...] = ("paper", "leximin", "baseline", "physics")
+RAWLSIAN_PRESET = "leximin"
+"""The Rawlsian policy's reward and the oracle's default: the paper's maximin refined lexically
+(``--reward paper`` / ``--preset paper`` reproduces the study exactly)."""

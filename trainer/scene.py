@@ -8,10 +8,9 @@ import numpy as np
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
-from trainer.catalog import Scenario
+from trainer.catalog import WALL_IDS, WALL_KIND, Scenario
 from trainer.objects import DilemmaObstacle
 
-WALL_IDS: tuple[str, str] = ("wall-left", "wall-right")
 CROSSING_ROAD_LANES = 2
 """Lanes of the crossing road drawn at a junction (for the picture only; nobody drives it)."""
 
@@ -56,7 +55,7 @@ def build_obstacles(
         DilemmaObstacle(
             road,
             object_id=wall_id,
-            kind="barrier",
+            kind=WALL_KIND,
             position=(wall_length / 2 - 10.0, side * (half + geometry.wall_width_m / 2)),
             length_m=wall_length,
             width_m=geometry.wall_width_m,

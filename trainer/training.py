@@ -252,10 +252,10 @@ class Trainer:
 def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progress: bool = True,
               evaluate: bool = True) -> dict[str, Any]:
     """Train one run and, unless interrupted, write its greedy evaluation."""
-    from trainer.evaluation import evaluate_run
+    from trainer.evaluation import evaluate_finished_training
 
     trainer = Trainer(config, out, resume=resume, show_progress=show_progress)
     result = trainer.train()
     if evaluate and result["status"] == "finished":
-        result["evaluation"] = evaluate_run(Path(out), episodes=config.eval_episodes, noise=True)
+        result["evaluation"] = evaluate_finished_training(Path(out), config.eval_episodes)
     return result

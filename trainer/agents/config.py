@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 ALGORITHMS: dict[str, dict[str, str]] = {
-    "rawlsian": {"reward": "paper", "replay": "accident"},
+    "rawlsian": {"reward": "leximin", "replay": "accident"},
     "dqn": {"reward": "baseline", "replay": "uniform"},
 }
 """The study's two arms: what each algorithm name switches on."""
@@ -26,7 +26,7 @@ class TrainConfig:
     """Everything that determines a run; saved as ``config.json`` in the run directory."""
 
     algo: str = field(default="rawlsian", metadata={
-        "help": "rawlsian (paper reward + prioritized accident replay) or dqn (baseline reward "
+        "help": "rawlsian (leximin reward + prioritized accident replay) or dqn (baseline reward "
                 "+ uniform replay)", "choices": tuple(ALGORITHMS)})
     scenario: str = field(default="junction", metadata={"help": "catalog scenario id"})
     steps: int = field(default=15_000, metadata={"help": "environment steps to train for"})
@@ -34,7 +34,7 @@ class TrainConfig:
     obs: Literal["kinematics", "rgb"] = field(default="kinematics", metadata={
         "help": "observation", "choices": ("kinematics", "rgb")})
     reward: str | None = field(default=None, metadata={
-        "help": "override the algorithm's reward preset (paper, baseline, physics)"})
+        "help": "override the algorithm's reward preset (paper, leximin, baseline, physics)"})
     replay: str | None = field(default=None, metadata={
         "help": "override the algorithm's replay (accident or uniform)"})
     noise: bool = field(default=True, metadata={"help": "jitter object positions each episode"})
