@@ -123,3 +123,16 @@ def test_id_must_match_file_name(tmp_path):
 def test_unknown_scenario_lists_known_ids():
     with pytest.raises(CatalogError, match=r"known: .*junction"):
         get_scenario("nowhere")
+
+
+def test_scenarios_json_lists_each_option_with_its_targets():
+    import json
+    import subprocess
+    import sys
+
+    trainer = str(Path(sys.executable).with_name("trainer"))
+    out = subprocess.run([trainer, "scenarios", "--json"], capture_output=True, text=True,
+                         check=True).stdout
+    junction = next(s for s in json.loads(out) if s["id"] == "junction")
+    straight = next(o for o in junction["options"] if o["id"] == "straight")
+    assert straight["targets"] == ["barrier", "wall-left", "wall-right"]
