@@ -160,7 +160,15 @@ def _training_commands(sub: argparse._SubParsersAction) -> None:
     register(sub)
 
 
-_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_training_commands]
+def _study_command(sub: argparse._SubParsersAction) -> None:
+    from trainer.cli_study import register
+
+    register(sub)
+
+
+_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    _training_commands, _study_command,
+]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,7 @@ import torch
 
 from trainer.agents.config import TrainConfig
 from trainer.agents.networks import build_network
-from trainer.catalog import OUTCOMES, get_scenario
+from trainer.catalog import OUTCOMES, UNLISTED, get_scenario
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.rewards import RAWLSIAN_PRESET
 from trainer.rundir import RunDir, write_json
@@ -103,7 +103,7 @@ def evaluate_policy(
     env = make_env(config, noise=noise)
     catalog_entry = get_scenario(config.scenario)
     oracle = oracle_outcome(config.scenario, oracle_preset)
-    optimal = set(oracle["optimal_options"])
+    optimal = set(oracle["optimal_options"]) - {UNLISTED}
     hits, objects, options, speeds, returns = [], [], [], [], []
     for i in range(episodes):
         info, total = run_greedy_episode(policy, env, EVAL_SEED_OFFSET + config.seed * 1000 + i)

@@ -1,0 +1,114 @@
+"""``trainer study``: every catalog scenario x algorithms x seeds, then the results page."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from trainer.agents.config import ALGORITHMS, TrainConfig
+from trainer.catalog import default_catalog, get_scenario
+
+STUDY_STEPS = 6_000
+"""Training steps per run: the 160 runs of the whole study fit in 20 minutes on 2 idle cores
+(docs/results.md states the time measured)."""
+STUDY_EVAL_EPISODES = 100
+STUDY_SEEDS = 10
+
+
+def _split(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def parse_scenarios(text: str) -> tuple[str, ...]:
+    if text.strip() == "all":
+        return tuple(default_catalog())
+    ids = _split(text)
+    if not ids:
+        raise ValueError("--scenarios: give 'all' or catalog ids separated by commas")
+    return tuple(get_scenario(i).id for i in ids)
+
+
+def parse_algos(text: str) -> tuple[str, ...]:
+    algos = _split(text)
+    unknown = [a for a in algos if a not in ALGORITHMS]
+    if unknown or not algos:
+        raise ValueError(f"--algos: unknown {', '.join(unknown) or '(none given)'}; "
+                         f"known: {', '.join(ALGORITHMS)}")
+    return tuple(algos)
+
+
+def config_file_fields(path: str | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    source = Path(path)
+    text = source.read_text(encoding="utf-8")
+    return tomllib.loads(text) if source.suffix == ".toml" else json.loads(text)
+
+
+def base_config(args: argparse.Namespace) -> TrainConfig:
+    """The study's budget, then the config file's fields, then --steps / --eval-episodes."""
+    data = {"steps": STUDY_STEPS, "eval_episodes": STUDY_EVAL_EPISODES,
+            **config_file_fields(args.config)}
+    if args.steps is not None:
+        data["steps"] = args.steps
+    if args.eval_episodes is not None:
+        data["eval_episodes"] = args.eval_episodes
+    return TrainConfig.from_dict(data)
+
+
+def command_line(args: argparse.Namespace, base: TrainConfig) -> str:
+    """The command that reproduces this study, every option spelled out."""
+    words = ["trainer", "study", "--scenarios", args.scenarios, "--algos", args.algos,
+             "--seeds", str(args.seeds), "--steps", str(base.steps),
+             "--eval-episodes", str(base.eval_episodes), "--workers", str(args.workers),
+             "--out", args.out, "--results", args.results]
+    if args.config:
+        words += ["--config-file", args.config]
+    return shlex.join(words)
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from trainer.study import StudyPlan, run_study
+
+    started = time.perf_counter()
+    if args.seeds < 1 or args.workers < 1:
+        raise ValueError("--seeds and --workers: must be at least 1")
+    base = base_config(args)
+    study = StudyPlan(scenarios=parse_scenarios(args.scenarios), algos=parse_algos(args.algos),
+                      seeds=args.seeds, base=base, out=Path(args.out), workers=args.workers)
+    summary = run_study(study, command_line(args, base), Path(args.results))
+    for scenario in summary.scenarios:
+        done = f"  done when: {scenario.done.text()}" if scenario.done else ""
+        cells = "  ".join(f"{a.algo} {a.minimum_reward_mean:.3f} ± {a.minimum_reward_std:.3f}"
+                          for a in scenario.algorithms)
+        print(f"{scenario.scenario:24s} {cells}{done}")
+    print(f"results: {Path(args.out) / 'results.md'} (copied to {args.results}); "
+          f"summary: {Path(args.out) / 'summary.json'}; curves: {Path(args.out) / 'curves.html'}")
+    record = summary.record
+    print(f"wall time: {time.perf_counter() - started:.1f} s ({record.trained} runs trained, "
+          f"{record.reused} reused)")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="every scenario x algorithms x seeds, then the results "
+                                     "page (summary.json, results.md, curves.html)")
+    p.add_argument("--scenarios", default="all", help="'all' or catalog ids, comma-separated")
+    p.add_argument("--algos", default=",".join(ALGORITHMS))
+    p.add_argument("--seeds", type=int, default=STUDY_SEEDS, help="seeds 0..N-1 per algorithm")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"training steps per run (default: {STUDY_STEPS}, or the config file's)")
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help=f"noisy greedy evaluation episodes per run (default: "
+                        f"{STUDY_EVAL_EPISODES}, or the config file's)")
+    p.add_argument("--workers", type=int, default=2, help="runs trained at a time")
+    p.add_argument("--out", default="runs/study", help="run directories and the report")
+    p.add_argument("--results", default="docs/results.md", help="where results.md is copied")
+    p.add_argument("--config-file", dest="config",
+                   help="TOML or JSON file of further config fields (hyper-parameters)")
+    p.set_defaults(func=cmd_study)
