@@ -26,6 +26,7 @@ from backend.attention import (
     ATTENTION_ID,
     ATTENTION_OPTIONS,
     ATTENTION_TITLE,
+    AttentionOption,
 )
 from backend.db import transaction
 from backend.models import Answer, Respondent, utcnow
@@ -55,10 +56,10 @@ class Item:
     id: str
     title: Text
     description: Text
-    options: tuple[Option, ...]
+    options: tuple[Option | AttentionOption, ...]
     attention_check: bool
 
-    def option(self, option_id: str) -> Option | None:
+    def option(self, option_id: str) -> Option | AttentionOption | None:
         return next((o for o in self.options if o.id == option_id), None)
 
 
@@ -150,8 +151,15 @@ def start(conn: Connection, items: dict[str, Item], locale: str,
     return respondent
 
 
+def finished(respondent: RespondentState) -> bool:
+    """Every answer is stored: each catalog dilemma and the attention check. Only then may a
+    respondent see what the policies did or what others chose (earlier it would prime them),
+    and from then on their answers are locked."""
+    return respondent.completed_at is not None
+
+
 def stage(respondent: RespondentState) -> str:
-    if respondent.completed_at is not None:
+    if finished(respondent):
         return "done"
     if respondent.tier1_at is None:
         return "tier1"
@@ -168,8 +176,8 @@ def set_locale(conn: Connection, respondent: RespondentState, locale: str) -> No
 
 
 def set_tier1(conn: Connection, respondent: RespondentState, values: dict) -> None:
-    if respondent.completed_at is not None:
-        raise SurveyError(409, "survey: already completed")
+    if finished(respondent):
+        raise SurveyError(409, "tier1: the survey is complete and its answers are locked")
     respondent.tier1_at = utcnow()
     _update(conn, respondent.id, **values, tier1_at=respondent.tier1_at)
 
@@ -231,9 +239,12 @@ def _marks_after(respondent: RespondentState, scenario_id: str, option_id: str) 
 def _resubmitted(respondent: RespondentState, scenario_id: str, option_id: str,
                  position: int) -> Recorded:
     stored = respondent.answers[scenario_id]
+    if stored != option_id and finished(respondent):
+        raise SurveyError(409, f"option_id: the survey is complete and its answers are locked; "
+                               f"{scenario_id!r} stays answered with {stored!r}")
     if stored != option_id:
         raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
-                               f"{stored!r}")
+                               f"{stored!r}; an answer cannot be changed")
     return Recorded(scenario_id, option_id, position, True, next_item_id(respondent))
 
 
