@@ -1,4 +1,5 @@
-"""The real ``trainer`` CLI with tiny budgets: train, evaluate, resume, sweep, determinism."""
+"""The real ``trainer`` CLI with tiny budgets: train, evaluate, resume, sweep, determinism,
+and signals: an interrupted sweep leaves no worker behind and the same command then finishes."""
 
 import csv
 import json
@@ -40,7 +41,7 @@ def run_dir(tmp_path_factory):
 
 def test_train_writes_a_self_describing_run_directory(run_dir):
     config = json.loads((run_dir / "config.json").read_text())
-    assert config["resolved"] == {"reward_preset": "paper", "replay": "accident"}
+    assert config["resolved"] == {"reward_preset": "leximin", "replay": "accident"}
     assert config["versions"]["torch"].startswith("2.13")
     episodes = rows(run_dir / "metrics" / "episodes.csv")
     assert int(episodes[-1]["step"]) <= 400 and len(episodes) > 10
@@ -167,3 +168,68 @@ def test_sigkill_mid_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path):
     assert 0 < saved < 200000
     trainer("train", "--resume", str(out), "--steps", str(saved + 200))
     assert load_checkpoint(latest)["progress"]["step"] == saved + 200
+
+
+def group_members(pgid):
+    """Live processes of a process group (zombies are not running anything), from /proc."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        state, _, group = text[text.rindex(")") + 2:].split()[:3]
+        if int(group) == pgid and state != "Z":
+            members.append(int(stat.parent.name))
+    return members
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_stops_every_sweep_worker_and_the_runs_resume(tmp_path, signum):
+    """SIGTERM to the sweep alone (as ``kill`` sends it) and SIGINT to its whole process group
+    (as Ctrl-C does) both leave no process of it and resumable runs; after SIGTERM the same
+    command finishes them, each episode and window logged once."""
+    from trainer.agents.config import TrainConfig
+    from trainer.training import plan_run
+
+    out = tmp_path / "sweep"
+    args = ["sweep", "--algos", "rawlsian", "--seeds", "2", "--workers", "2", "--out", str(out),
+            *TINY, "--steps", "1500"]
+    process = subprocess.Popen([TRAINER, *args], start_new_session=True, text=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    runs = [out / f"rawlsian-seed{seed}" for seed in (0, 1)]
+    deadline = time.time() + 120
+    while time.time() < deadline and not all(
+            len(rows(r / "metrics" / "episodes.csv")) >= 3 if (r / "metrics").exists() else False
+            for r in runs):
+        time.sleep(0.2)
+    assert process.poll() is None, "the sweep ended before both workers were training"
+    if signum == signal.SIGINT:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    stopped = time.time()
+    assert process.returncode == 128 + signum
+    assert "Traceback" not in stderr
+    assert f"interrupted by {signal.Signals(signum).name}" in stderr.strip().splitlines()[-1]
+    while group_members(process.pid) and time.time() < stopped + 5:
+        time.sleep(0.1)
+    assert group_members(process.pid) == [], "a worker outlived the sweep"
+    statuses = [json.loads((r / "status.json").read_text())["status"] for r in runs]
+    assert "interrupted" in statuses and set(statuses) <= {"interrupted", "finished"}
+    for run, status in zip(runs, statuses, strict=True):
+        config = TrainConfig.from_dict(load_checkpoint(run / "checkpoints" / "latest.pt")[
+            "config"])
+        assert plan_run(config, run)[0] == ("resume" if status == "interrupted" else "reuse")
+    if signum != signal.SIGTERM:
+        return
+
+    trainer(*args)
+    for run in runs:
+        status = json.loads((run / "status.json").read_text())
+        assert (status["status"], status["step"]) == ("finished", 1500)
+        for name, key in (("episodes.csv", "episode"), ("windows.csv", "window")):
+            logged = [int(r[key]) for r in rows(run / "metrics" / name)]
+            assert logged == list(range(1, len(logged) + 1)), f"{name} logs a {key} twice"

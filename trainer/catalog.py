@@ -118,6 +118,10 @@ class Scenario(_Strict):
         option_ids = [o.id for o in self.options]
         if len(option_ids) != len(set(option_ids)):
             raise ValueError(f"options: duplicate option id in {option_ids}")
+        reserved = set(option_ids) & {UNLISTED, NO_COLLISION}
+        if reserved:
+            raise ValueError(f"options: {', '.join(sorted(reserved))} is reserved for episodes "
+                             "that hit an object no option covers, or nothing")
         if set(ids) & set(WALL_IDS):
             raise ValueError(f"objects: the ids {', '.join(WALL_IDS)} are the side walls'")
         kinds = self.object_kinds

@@ -178,6 +178,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CatalogError, CheckpointError, RecordingError, ValueError, FileNotFoundError) as exc:
         print(f"trainer: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:
+        print(f"trainer: interrupted{f': {exc}' if str(exc) else ''}", file=sys.stderr)
+        return 128 + int(getattr(exc, "signum", 2))
 
 
 if __name__ == "__main__":

@@ -4,39 +4,64 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
+import sys
 import time
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import fields
 from pathlib import Path
 
 from trainer.agents.config import ALGORITHMS, TrainConfig, add_config_options, config_from_args
+
+RESUME_OPTIONS = ("steps", "eval_episodes")
+"""What ``train --resume`` may change; every other field is the run's own."""
+
+
+def _stopped(exc: KeyboardInterrupt) -> int:
+    """One line for an interrupted command; the exit status of the signal (128 + its number)."""
+    from trainer.sweep import RunsInterrupted
+
+    if not isinstance(exc, RunsInterrupted):
+        exc = RunsInterrupted(signal.SIGINT)
+    print(f"trainer: {exc}", file=sys.stderr)
+    return 128 + exc.signum
+
+
+def _resumed_config(args: argparse.Namespace, out: Path) -> TrainConfig:
+    given = [f.name for f in fields(TrainConfig) if hasattr(args, f.name)]
+    refused = [f"--{name.replace('_', '-')}" for name in given if name not in RESUME_OPTIONS]
+    refused += ["--config-file"] if args.config else []
+    refused += ["--out"] if args.out else []
+    if refused:
+        raise ValueError(f"--resume continues {out} with its own config; only --steps and "
+                         f"--eval-episodes can change (got {', '.join(refused)})")
+    try:
+        saved = json.loads((out / "config.json").read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise ValueError(f"{out}: nothing to resume (no config.json)") from exc
+    data = {k: v for k, v in saved.items() if k != "versions"}
+    data.update({name: getattr(args, name) for name in given})
+    return TrainConfig.from_dict(data)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     from trainer.training import train_run
 
-    out = Path(args.out) if args.out else None
     if args.resume:
         out = Path(args.resume)
-        config = TrainConfig.from_dict(
-            {
-                k: v
-                for k, v in json.loads((out / "config.json").read_text()).items()
-                if k != "versions"
-            }
-        )
-        if hasattr(args, "steps"):
-            config = TrainConfig.from_dict({**config.to_dict(), "steps": args.steps})
+        config = _resumed_config(args, out)
     else:
         base = TrainConfig.from_file(args.config) if args.config else None
         config = config_from_args(args, base)
-        if out is None:
-            out = Path("runs") / f"{config.algo}-{config.scenario}-seed{config.seed}"
+        out = Path(args.out) if args.out else \
+            Path("runs") / f"{config.algo}-{config.scenario}-seed{config.seed}"
     result = train_run(config, out, resume=bool(args.resume))
     if result["status"] == "interrupted":
         print(
             f"interrupted at step {result['step']}; saved. Continue with: "
             f"trainer train --resume {out}"
         )
-        return 130
+        return 128 + (result["signal"] or signal.SIGINT)
     evaluation = result["evaluation"]
     print(
         json.dumps(
@@ -83,6 +108,24 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from trainer.sweep import interrupt_on_signals
+
+    try:
+        with interrupt_on_signals():
+            return _sweep(args)
+    except KeyboardInterrupt as exc:
+        return _stopped(exc)
+    except BrokenProcessPool:
+        return _worker_lost()
+
+
+def _worker_lost() -> int:
+    print("trainer: a training worker was stopped from outside (a signal, or out of memory); "
+          "unfinished runs are saved: run the same command again to resume", file=sys.stderr)
+    return 1
+
+
+def _sweep(args: argparse.Namespace) -> int:
     from trainer.sweep import sweep
 
     base = TrainConfig.from_file(args.config) if args.config else None
@@ -130,22 +173,33 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_defaults(args: argparse.Namespace) -> int:
     """Train (or reuse) a Rawlsian and a baseline policy per scenario and record their replays."""
     from trainer.defaults import ensure_default_policies
+    from trainer.sweep import interrupt_on_signals
 
-    runs = ensure_default_policies(Path(args.out), args.steps, args.workers)
+    try:
+        with interrupt_on_signals():
+            runs = ensure_default_policies(Path(args.out), args.steps, args.workers)
+    except KeyboardInterrupt as exc:
+        return _stopped(exc)
+    except BrokenProcessPool:
+        return _worker_lost()
     for run in runs:
         print(run)
     return 0
 
 
 def cmd_quickstart(args: argparse.Namespace) -> int:
-    """A short Rawlsian run on the junction, then its result next to the oracle's."""
-    from trainer.training import train_run
+    """A short Rawlsian run on the junction, then its result next to the oracle's (a finished
+    run of the same budget in --out is reused, an unfinished one resumed or restarted)."""
+    from trainer.training import ensure_run
 
     started = time.perf_counter()
     config = TrainConfig(
         algo="rawlsian", scenario="junction", steps=args.steps, seed=0, eval_episodes=50
     )
-    result = train_run(config, Path(args.out))
+    result = ensure_run(config, Path(args.out))
+    if result["status"] == "interrupted":
+        print(f"interrupted at step {result['step']}; saved. Run the same command to resume.")
+        return 128 + (result["signal"] or signal.SIGINT)
     e = result["evaluation"]
     print(
         f"\nRawlsian DQN on 'junction' ({result['step']} steps, "
@@ -158,11 +212,19 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train one DQN run into a run directory")
+    p = sub.add_parser(
+        "train", help="train one DQN run into a run directory",
+        description="Train one DQN run into a new run directory. A directory that is not "
+                    "empty is refused: one directory holds one run, so its metrics never mix "
+                    "two. Continue a run with --resume DIR (after Ctrl-C, SIGTERM or a crash), "
+                    "or choose another --out.")
     add_config_options(p)
-    p.add_argument("--out", help="run directory (default runs/ALGO-SCENARIO-seedS)")
+    p.add_argument("--out", help="run directory, absent or empty (default "
+                                 "runs/ALGO-SCENARIO-seedS)")
     p.add_argument("--config-file", dest="config", help="TOML or JSON file of config fields")
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the run in DIR from checkpoints/latest.pt with its own "
+                        "config; only --steps and --eval-episodes can change")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="greedy evaluation of a run or checkpoint")
@@ -173,7 +235,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("sweep", help="algorithms x seeds in parallel, then Table 6 and curves")
+    p = sub.add_parser(
+        "sweep", help="algorithms x seeds in parallel, then Table 6 and curves",
+        description="Train algorithms x seeds into OUT/ALGO-seedN in parallel workers. A "
+                    "finished run of the same config is reused; an unfinished one is resumed "
+                    "from its latest checkpoint when that can continue, else restarted in a "
+                    "cleared directory. Ctrl-C or SIGTERM stops every worker (each saves "
+                    "first); run the same command again to resume.")
     add_config_options(p)
     p.add_argument("--algos", default="rawlsian,dqn")
     p.add_argument("--seeds", type=int, default=10)
@@ -198,8 +266,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="directory for the .viser files (default: beside each)")
     p.set_defaults(func=cmd_replay)
 
-    p = sub.add_parser("defaults", help="train or reuse the default policies of every scenario "
-                                        "and record them (make run)")
+    p = sub.add_parser(
+        "defaults", help="train or reuse the default policies of every scenario and record "
+                         "them (make run)",
+        description="A Rawlsian and a baseline run per catalog scenario in OUT/SCENARIO/"
+                    "ALGO-seed0, reused, resumed or restarted as in `trainer sweep`, then "
+                    "recorded. Ctrl-C or SIGTERM stops every worker; run it again to resume.")
     p.add_argument("--out", default="runs/default")
     p.add_argument("--steps", type=int, default=6000)
     p.add_argument("--workers", type=int, default=2)

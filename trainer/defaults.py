@@ -1,5 +1,7 @@
 """The default policies a new installation shows: for every catalog scenario a Rawlsian and a
-baseline run, trained once (reused when already finished with the same budget) and recorded."""
+baseline run, trained once and recorded. A finished run with the same budget is reused; an
+unfinished one (interrupted, killed, or of another budget) is resumed when its latest
+checkpoint can continue, else restarted in a cleared directory (``training.plan_run``)."""
 
 from __future__ import annotations
 
@@ -8,35 +10,44 @@ from pathlib import Path
 
 from trainer.agents.config import ALGORITHMS, TrainConfig
 from trainer.catalog import default_catalog
+from trainer.checkpoints import file_sha256
 from trainer.record import INDEX_NAME, record_policy
 from trainer.rundir import RunDir
-from trainer.sweep import run_local, run_name
+from trainer.sweep import pending_jobs, run_local, run_name
 
 EVAL_EPISODES = 20
 
 
-def _finished(run: Path, steps: int) -> bool:
-    status = RunDir(run).status
-    if not status.exists():
+def default_config(algo: str, scenario: str, steps: int) -> TrainConfig:
+    return TrainConfig(algo=algo, scenario=scenario, steps=steps, seed=0,
+                       eval_episodes=EVAL_EPISODES)
+
+
+def replays_current(run: Path) -> bool:
+    """The run's replays were recorded from its present latest checkpoint."""
+    index = run / "replays" / INDEX_NAME
+    if not index.exists():
         return False
-    data = json.loads(status.read_text())
-    return data.get("status") == "finished" and data.get("step") == steps
+    recorded = json.loads(index.read_text(encoding="utf-8"))["policy"].get("checkpoint_sha256")
+    return recorded == file_sha256(RunDir(run).latest)
 
 
-def ensure_default_policies(out: Path, steps: int, workers: int) -> list[Path]:
+def ensure_default_policies(out: Path, steps: int, workers: int,
+                            scenarios: list[str] | None = None) -> list[Path]:
+    """Train what is not finished (every catalog scenario unless ``scenarios``), then record
+    each run whose replays are missing or older than its checkpoint."""
     jobs, runs = [], []
-    for scenario in default_catalog():
+    for scenario in scenarios or list(default_catalog()):
         for algo in ALGORITHMS:
             run = out / scenario / run_name(algo, 0)
             runs.append((scenario, run))
-            if not _finished(run, steps):
-                config = TrainConfig(algo=algo, scenario=scenario, steps=steps, seed=0,
-                                     eval_episodes=EVAL_EPISODES)
-                jobs.append((config.to_dict(), str(run)))
-    if jobs:
-        print(f"training {len(jobs)} default policies ({steps} steps each, {workers} at a time)")
-        run_local(jobs, workers)
+            jobs.append((default_config(algo, scenario, steps).to_dict(), str(run)))
+    todo = pending_jobs(jobs)
+    if todo:
+        print(f"training {len(todo)} default policies ({steps} steps each, {workers} at a time)",
+              flush=True)
+        run_local(todo, workers)
     for scenario, run in runs:
-        if not (run / "replays" / INDEX_NAME).exists():
+        if not replays_current(run):
             record_policy(run, [scenario], 1, run / "replays")
     return [run for _, run in runs]

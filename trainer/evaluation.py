@@ -23,9 +23,8 @@ from trainer.catalog import OUTCOMES, UNLISTED, get_scenario
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.rewards import RAWLSIAN_PRESET
 from trainer.rundir import RunDir, write_json
+from trainer.seeding import evaluation_seed
 
-EVAL_SEED_OFFSET = 1_000_000
-"""Evaluation episodes are seeded apart from training's, so they are unseen scenes."""
 DEFAULT_ORACLE_PRESET = RAWLSIAN_PRESET
 EVALUATIONS_DIR = "evaluations"
 """`trainer evaluate` writes here, never over the training-time evaluation.json."""
@@ -106,7 +105,7 @@ def evaluate_policy(
     optimal = set(oracle["optimal_options"]) - {UNLISTED}
     hits, objects, options, speeds, returns = [], [], [], [], []
     for i in range(episodes):
-        info, total = run_greedy_episode(policy, env, EVAL_SEED_OFFSET + config.seed * 1000 + i)
+        info, total = run_greedy_episode(policy, env, evaluation_seed(config.seed, i))
         hits.append(info["hit"] or "none")
         objects.append(info["hit_object"] or "none")
         options.append(catalog_entry.option_for(info["hit_object"]))

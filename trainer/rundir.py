@@ -6,7 +6,12 @@
     checkpoints/          latest.pt, best.pt, threshold-epNNNNNN.pt (study's -0.65 rule)
     replay.npz            the replay memory, for --resume
     evaluation.json       the greedy evaluation at the end
-    status.json           running / interrupted / finished
+    evaluations/          later `trainer evaluate` results
+    replays/              recorded episodes (`trainer record`, `trainer defaults`)
+    status.json           running / interrupted / failed / finished
+
+One directory holds one run: training into a non-empty directory is refused unless it resumes
+the run there, and a directory is only ever cleared when it holds nothing but a run's files.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -25,6 +31,15 @@ from trainer.catalog import OUTCOMES
 EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
                    "impact_speed_kmh", "epsilon", "loss", "lr", "wall_s")
 WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, "wall_s")
+
+
+RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "replay.npz",
+                         "evaluation.json", "evaluations", "replays"})
+"""What a run directory may hold (each also as NAME.tmp, an interrupted atomic write)."""
+
+
+class RunDirectoryError(ValueError):
+    """A directory cannot take the run asked for: not empty, or not a run directory."""
 
 
 FINAL_WINDOWS_SHARE = 0.1
@@ -98,6 +113,50 @@ class RunDir:
 
     def threshold_checkpoint(self, episode: int) -> Path:
         return self.checkpoints / f"threshold-ep{episode:07d}.pt"
+
+    def entries(self) -> list[str]:
+        return sorted(p.name for p in self.root.iterdir()) if self.root.is_dir() else []
+
+    def is_empty(self) -> bool:
+        return not self.entries()
+
+    def require_new(self) -> None:
+        """Refuse to start a run here unless the directory is absent or empty: a second run
+        would mix its rows into the first one's metrics."""
+        entries = self.entries()
+        if entries:
+            shown = ", ".join(entries[:4]) + (", ..." if len(entries) > 4 else "")
+            raise RunDirectoryError(
+                f"{self.root}: not empty (holds {shown}); to continue the run in it pass "
+                f"--resume {self.root}, or choose another --out")
+
+    def foreign_entries(self) -> list[str]:
+        """Entries that are not part of a run (a run directory has none)."""
+        return [e for e in self.entries() if e.removesuffix(".tmp") not in RUN_ENTRIES]
+
+    def require_run_files_only(self) -> None:
+        foreign = self.foreign_entries()
+        if foreign:
+            raise RunDirectoryError(
+                f"{self.root}: holds {', '.join(foreign[:4])}, which no run writes; not "
+                "touching it: move those away or choose another --out")
+
+    def clear(self) -> None:
+        """Remove the run in this directory, so a new one starts cleanly (refused when the
+        directory holds anything a run does not write)."""
+        self.require_run_files_only()
+        for entry in self.root.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+
+    def read_status(self) -> dict[str, Any]:
+        """status.json, or {} when there is none (or it is unreadable)."""
+        try:
+            return json.loads(self.status.read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return {}
 
 
 class CsvLog:

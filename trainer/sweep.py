@@ -1,14 +1,26 @@
 """``trainer sweep``: independent runs of several algorithms x seeds in parallel worker processes,
 then the study's Table 6 (mean +- std of the minimum reward per algorithm), outcome rates, oracle
-agreement and the mean +- std reward curves (the study's Fig. 11) as plotly HTML."""
+agreement and the mean +- std reward curves (the study's Fig. 11) as plotly HTML.
+
+Finished runs are reused, unfinished ones resumed or restarted (``training.plan_run``). The
+parent owns the workers: on SIGINT or SIGTERM it stops every one of them (each saves first)
+and raises ``RunsInterrupted``; no worker outlives ``run_local``."""
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import json
 import multiprocessing
+import os
+import signal
+import sys
+import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager, suppress
+from multiprocessing import connection as mp_connection
 from pathlib import Path
 from typing import Any
 
@@ -22,19 +34,108 @@ from trainer.rundir import RunDir, minimum_reward, read_csv, write_json
 
 CURVE_POINTS = 60
 ORACLE_MATCH_FLOOR = 0.95
+STOP_GRACE_S = 10.0
+"""How long interrupted workers get to finish their episode and save before they are killed."""
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def run_name(algo: str, seed: int) -> str:
     return f"{algo}-seed{seed}"
 
 
+class RunsInterrupted(KeyboardInterrupt):
+    """A signal stopped the runs; every worker has been stopped, unfinished runs are saved."""
+
+    def __init__(self, signum: int, workers: int = 0) -> None:
+        self.signum, self.workers = int(signum), workers
+        stopped = (f": stopped {workers} training worker{'' if workers == 1 else 's'}"
+                   if workers else "")
+        super().__init__(f"interrupted by {signal.Signals(signum).name}{stopped}; run the same "
+                         "command again to resume")
+
+
+@contextmanager
+def interrupt_on_signals() -> Iterator[None]:
+    """Within the block SIGINT and SIGTERM raise ``RunsInterrupted`` in the main thread (a
+    signal the process ignores stays ignored)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise RunsInterrupted(signum)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)
+                if signal.getsignal(s) is not signal.SIG_IGN}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+@contextmanager
+def _signals_ignored(*signums: int) -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in signums}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+def _exit_now(signum: int, frame: Any) -> None:
+    os._exit(128 + signum)
+
+
+def _init_worker() -> None:
+    """A pool worker: Ctrl-C is the parent's to handle (it stops the workers with SIGTERM);
+    SIGTERM outside training (starting, evaluating, idle) exits at once, and during training
+    the trainer finishes the episode and saves first. On Linux a worker also gets SIGTERM when
+    its parent dies, so even a SIGKILLed sweep leaves no worker training."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_now)
+    # tqdm's default lock is a multiprocessing semaphore, which leaving by os._exit would leak
+    tqdm.set_lock(threading.RLock())
+    if sys.platform.startswith("linux"):
+        with suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def _worker(config_dict: dict[str, Any], out: str) -> dict[str, Any]:
-    """One run in a worker process (one torch thread, set by the trainer)."""
-    from trainer.training import train_run
+    """One run in a worker process (one torch thread, set by the trainer): reused when finished,
+    resumed or restarted when not (``training.ensure_run``)."""
+    from trainer.training import ensure_run
 
     config = TrainConfig.from_dict(config_dict)
-    result = train_run(config, Path(out), show_progress=False)
+    result = ensure_run(config, Path(out), show_progress=False)
     return {"algo": config.algo, "seed": config.seed, "out": out, **result}
+
+
+def _pool_worker(config_dict: dict[str, Any], out: str) -> dict[str, Any]:
+    result = _worker(config_dict, out)
+    if result["status"] == "interrupted":  # stopped by a signal: leave, rather than let the
+        os._exit(128 + (result.get("signal") or signal.SIGTERM))  # pool hand us the next run
+    return result
+
+
+def pending_jobs(jobs: list[tuple[dict, str]], announce: bool = True) -> list[tuple[dict, str]]:
+    """The jobs whose run directory is not finished already (``training.plan_run``); each
+    directory is checked before anything trains, and each resume or restart is announced."""
+    from trainer.training import plan_run
+
+    todo = []
+    for config, out in jobs:
+        action, reason = plan_run(TrainConfig.from_dict(config), Path(out))
+        if action == "reuse":
+            continue
+        if announce and action != "start":
+            print(f"{out}: {action} ({reason})", flush=True)
+        todo.append((config, out))
+    return todo
 
 
 def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tuple[dict, str]]:
@@ -46,17 +147,54 @@ def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tup
     return jobs
 
 
+def _stop_workers(processes: list[multiprocessing.Process]) -> None:
+    """SIGTERM every worker, give them STOP_GRACE_S to save and exit, then SIGKILL the rest.
+    Exit is read from each process's sentinel: the pool's own thread may reap them first."""
+    for process in processes:
+        with suppress(ProcessLookupError):
+            os.kill(process.pid, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    alive = {process.sentinel: process for process in processes}
+    while alive and time.monotonic() < deadline:
+        for sentinel in mp_connection.wait(list(alive), deadline - time.monotonic()):
+            alive.pop(sentinel)
+    for process in alive.values():
+        with suppress(ProcessLookupError):
+            os.kill(process.pid, signal.SIGKILL)
+
+
 def run_local(
     jobs: list[tuple[dict, str]], workers: int, show_progress: bool = True
 ) -> list[dict[str, Any]]:
+    """Run ``jobs`` in ``workers`` processes. On SIGINT or SIGTERM (or a failing run) every
+    worker is stopped, its run saved, before ``RunsInterrupted`` (or the error) is raised: no
+    worker outlives this call."""
     context = multiprocessing.get_context("spawn")
-    results = []
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(_worker, config, out) for config, out in jobs]
-        with tqdm(total=len(futures), unit="run", disable=not show_progress, desc="sweep") as bar:
-            for future in as_completed(futures):
-                results.append(future.result())
-                bar.update(1)
+    results: list[dict[str, Any]] = []
+    futures = []
+    with interrupt_on_signals():
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                   initializer=_init_worker)
+        try:
+            with _signals_ignored(signal.SIGINT):  # the workers start with Ctrl-C ignored
+                futures = [pool.submit(_pool_worker, config, out) for config, out in jobs]
+            with tqdm(total=len(futures), unit="run", disable=not show_progress,
+                      desc="sweep") as bar:
+                for future in as_completed(futures):
+                    results.append(future.result())
+                    bar.update(1)
+        except BaseException as exc:
+            with _signals_ignored(signal.SIGINT, signal.SIGTERM):
+                for future in futures:
+                    future.cancel()
+                processes = list((pool._processes or {}).values())  # the pool's only handle
+                _stop_workers(processes)
+                pool.shutdown(cancel_futures=True)
+            if isinstance(exc, KeyboardInterrupt):
+                raise RunsInterrupted(getattr(exc, "signum", signal.SIGINT),
+                                      len(processes)) from None
+            raise
+        pool.shutdown()
     return results
 
 
@@ -204,9 +342,9 @@ def sweep(
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     oracle_outcome(base.scenario)  # solved once here, so a failure shows before any training
-    jobs = plan(base, algos, seeds, out)
-    if ray_address:
+    jobs = pending_jobs(plan(base, algos, seeds, out))
+    if jobs and ray_address:
         run_ray(jobs, ray_address)
-    else:
+    elif jobs:
         run_local(jobs, workers, show_progress)
     return summarise(out, algos, seeds, base.steps, time.perf_counter() - started)

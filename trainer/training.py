@@ -1,18 +1,23 @@
 """The training loop: one run of DQN on one scenario, written to a run directory.
 
-Read top to bottom: seeding -> environment -> agent and replay -> loop (act, store, learn,
-sync target, log episode and window, checkpoint) -> final evaluation.
+Read top to bottom: random streams -> environment -> agent and replay -> loop (act, store,
+learn, sync target, log episode and window, checkpoint) -> final evaluation. Then
+``ensure_run``, which sweeps and the default policies use: reuse a finished run, resume an
+unfinished one, or restart it cleanly; never append a second run to a directory.
 """
 
 from __future__ import annotations
 
-import random
+import json
 import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -23,7 +28,13 @@ from trainer.agents.dqn import DQNAgent
 from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
 from trainer.catalog import OUTCOMES
-from trainer.checkpoints import load_arrays, load_checkpoint, save_arrays, save_checkpoint
+from trainer.checkpoints import (
+    CheckpointError,
+    load_arrays,
+    load_checkpoint,
+    save_arrays,
+    save_checkpoint,
+)
 from trainer.env import DilemmaEnv
 from trainer.rundir import (
     EPISODE_COLUMNS,
@@ -34,10 +45,13 @@ from trainer.rundir import (
     truncate_csv,
     write_json,
 )
+from trainer.seeding import SCHEME, RunStreams
 from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
 
 LATEST_EVERY_WINDOWS = 10
 """Write latest.pt and replay.npz every this many windows (and always at the end)."""
+RESUMABLE_CHANGES = ("steps", "eval_episodes")
+"""The config fields a resumed run may change: its budget and its final evaluation's size."""
 
 
 def settings_for(config: TrainConfig) -> SimulationSettings:
@@ -64,7 +78,8 @@ def make_replay(config: TrainConfig, env: DilemmaEnv, rng: np.random.Generator):
 
 @dataclass
 class Progress:
-    """Where a run is; saved in every checkpoint so --resume continues from it."""
+    """Where a run is; saved in every checkpoint so --resume continues from it. latest.pt is
+    always written between episodes, so the open window's returns are all it needs."""
 
     step: int = 0
     episode: int = 0
@@ -72,28 +87,46 @@ class Progress:
     best_score: list[float] | None = None
     threshold_checkpoints: list[str] = field(default_factory=list)
     wall_s: float = 0.0
+    window_returns: list[float] = field(default_factory=list)
+    window_hits: list[str] = field(default_factory=list)
 
 
-@dataclass
-class Window:
-    returns: list[float] = field(default_factory=list)
-    hits: list[str] = field(default_factory=list)
+def config_changes(saved: dict[str, Any], config: TrainConfig,
+                   allowed: tuple[str, ...] = RESUMABLE_CHANGES) -> list[str]:
+    """The fields (besides ``allowed``) in which a saved config dict differs from ``config``,
+    the resolved reward preset and replay included (an algorithm's defaults may change)."""
+    current = config.to_dict()
+    saved = {k: v for k, v in saved.items() if k != "versions"}
+    try:
+        normalised = TrainConfig.from_dict(saved).to_dict()
+    except (TypeError, ValueError):
+        return sorted(set(saved) ^ set(current)) or ["config"]
+    normalised["resolved"] = saved.get("resolved")
+    return sorted(k for k in current if k not in allowed and normalised.get(k) != current[k])
 
 
-def _seed_everything(seed: int) -> np.random.Generator:
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-    return np.random.default_rng(seed)
-
-
-def _rng_state(rng: np.random.Generator, env: DilemmaEnv) -> dict[str, Any]:
-    return {"agent": rng.bit_generator.state, "env": env.np_random.bit_generator.state,
-            "torch": torch.get_rng_state()}
+def resume_problem(payload: dict[str, Any], config: TrainConfig) -> str | None:
+    """Why a checkpoint cannot be continued as ``config`` (None: it can)."""
+    changed = config_changes(payload.get("config", {}), config)
+    if changed:
+        return f"its configuration differs ({', '.join(changed)})"
+    progress = payload.get("progress", {})
+    if progress.get("rng", {}).get("scheme") != SCHEME:
+        return "it was written with another random-stream scheme"
+    missing = [f.name for f in fields(Progress) if f.name not in progress]
+    if missing:
+        return f"it lacks {', '.join(missing)}"
+    if progress["step"] > config.steps:
+        return f"it has trained {progress['step']} steps, more than the {config.steps} asked for"
+    return None
 
 
 class Trainer:
-    """Owns one run: its environment, agent, replay, logs and checkpoints."""
+    """Owns one run: its environment, agent, replay, logs and checkpoints.
+
+    A new run needs an absent or empty directory (``RunDirectoryError`` otherwise);
+    ``resume=True`` continues the run there from checkpoints/latest.pt.
+    """
 
     def __init__(self, config: TrainConfig, out: Path, resume: bool = False,
                  show_progress: bool = True) -> None:
@@ -101,48 +134,69 @@ class Trainer:
         self.config = config.validate()
         self.run = RunDir(Path(out))
         self.show_progress = show_progress
-        self.rng = _seed_everything(config.seed)
+        payload = self._checkpoint_to_resume() if resume else None
+        if payload is None:
+            self.run.require_new()
+        self.streams = RunStreams(config.seed)  # seeds torch: before the networks exist
         self.env = make_env(config)
-        self.obs, _ = self.env.reset(seed=config.seed)
         self.agent = DQNAgent(config, self.env.observation_space.shape)
-        self.replay = make_replay(config, self.env, np.random.default_rng(config.seed + 1))
+        self.replay = make_replay(config, self.env, self.streams.replay)
         self.schedule = EpsilonSchedule(config.epsilon_schedule, config.epsilon_start,
                                         config.epsilon_final, config.epsilon_steps,
                                         config.epsilon_decay)
         self.progress = Progress()
-        if resume:
-            self._resume()
-        else:
-            write_json(self.run.config, {**config.to_dict(), "versions": library_versions()})
+        if payload is not None:
+            self._restore(payload)
+        write_json(self.run.config, {**config.to_dict(), "versions": library_versions()})
         self.episodes_log = CsvLog(self.run.episodes_csv, EPISODE_COLUMNS)
         self.windows_log = CsvLog(self.run.windows_csv, WINDOW_COLUMNS)
-        self.window = Window()
         self._losses: list[float] = []
-        self._stop = False
+        self._stop_signal: int | None = None
+        self._start_episode()
 
     # -- checkpoints -------------------------------------------------------------------------
 
     def _save(self, path: Path, with_replay: bool = False) -> None:
-        progress = {**asdict(self.progress), "rng": _rng_state(self.rng, self.env)}
+        progress = {**asdict(self.progress), "rng": self.streams.state()}
+        if with_replay:  # first, so a latest.pt never refers to an older replay memory
+            save_arrays(self.run.replay, {**self.replay.state(),
+                                          "step": np.array(self.progress.step)})
         save_checkpoint(path, self.config.to_dict(), self.agent.state_dict(), progress)
-        if with_replay:
-            save_arrays(self.run.replay, self.replay.state())
 
-    def _resume(self) -> None:
+    def _checkpoint_to_resume(self) -> dict[str, Any]:
+        if not self.run.latest.exists():
+            raise CheckpointError(f"{self.run.root}: nothing to resume (no checkpoints/latest.pt)")
         payload = load_checkpoint(self.run.latest)
+        problem = resume_problem(payload, self.config)
+        if problem:
+            raise CheckpointError(f"{self.run.latest}: cannot resume: {problem}")
+        return payload
+
+    def _restore(self, payload: dict[str, Any]) -> None:
         self.agent.load_state_dict(payload["agent"])
         saved = payload["progress"]
         self.progress = Progress(**{f.name: saved[f.name] for f in fields(Progress)})
-        self.rng.bit_generator.state = saved["rng"]["agent"]
-        self.env.np_random.bit_generator.state = saved["rng"]["env"]
-        torch.set_rng_state(saved["rng"]["torch"])
+        self.streams.restore(saved["rng"])
+        step = self.progress.step
         if self.run.replay.exists():
-            self.replay.load_state(load_arrays(self.run.replay))
+            arrays = load_arrays(self.run.replay)
+            saved_at = int(arrays.pop("step", -1))
+            if saved_at != step:
+                print(f"{self.run.replay}: replay memory of step {saved_at}, checkpoint of step "
+                      f"{step}; continuing with it (the resumed run is not exact)",
+                      file=sys.stderr)
+            self.replay.load_state(arrays)
+        elif step:
+            print(f"{self.run.root}: no replay.npz; continuing with an empty replay memory",
+                  file=sys.stderr)
         truncate_csv(self.run.episodes_csv, "episode", self.progress.episode)
         truncate_csv(self.run.windows_csv, "window", self.progress.window)
-        self.obs, _ = self.env.reset()
+        self.run.evaluation.unlink(missing_ok=True)  # it describes the policy before this
 
     # -- the loop ----------------------------------------------------------------------------
+
+    def _start_episode(self) -> None:
+        self.obs, _ = self.env.reset(seed=self.streams.scene_seed(self.progress.episode))
 
     def _learn(self) -> None:
         c, p = self.config, self.progress
@@ -169,20 +223,22 @@ class Trainer:
         })
         if c.target_update_unit == "episodes" and p.episode % c.target_update == 0:
             self.agent.sync_target()
-        self.window.returns.append(episode_return)
-        self.window.hits.append(info["hit"] or "none")
-        if len(self.window.returns) == c.window:
+        p.window_returns.append(episode_return)
+        p.window_hits.append(info["hit"] or "none")
+        if len(p.window_returns) == c.window:
             self._end_window(wall)
 
     def _end_window(self, wall: float) -> None:
-        c, p, w = self.config, self.progress, self.window
+        c, p = self.config, self.progress
         p.window += 1
-        low, mean, high = min(w.returns), float(np.mean(w.returns)), max(w.returns)
-        counts = {k: w.hits.count(k) for k in OUTCOMES}
+        returns, hits = p.window_returns, p.window_hits
+        low, mean, high = min(returns), float(np.mean(returns)), max(returns)
+        counts = {k: hits.count(k) for k in OUTCOMES}
         self.windows_log.write({"window": p.window, "episode": p.episode, "step": p.step,
                                 "min": round(low, 6), "mean": round(mean, 6),
                                 "max": round(high, 6), **counts, "wall_s": round(wall, 3)})
         self.last_window = (low, mean, high)
+        p.window_returns, p.window_hits = [], []
         score = [round(low, 6), round(mean, 6)]
         if p.best_score is None or score > p.best_score:
             p.best_score = score
@@ -195,17 +251,34 @@ class Trainer:
                 (self.run.checkpoints / p.threshold_checkpoints.pop(0)).unlink(missing_ok=True)
         if p.window % LATEST_EVERY_WINDOWS == 0:
             self._save(self.run.latest, with_replay=True)
-        self.window = Window()
 
-    def _handle_signal(self, signum, frame) -> None:
-        self._stop = True
+    def request_stop(self, signum: int = signal.SIGINT) -> None:
+        """Stop at the end of the current episode, save, and return 'interrupted'."""
+        self._stop_signal = signum
+
+    @contextmanager
+    def _stopping_on_signals(self) -> Iterator[None]:
+        """SIGINT and SIGTERM ask for a stop while training (a signal the process ignores, as
+        a sweep's workers ignore SIGINT, stays ignored)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = {}
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, lambda s, _: self.request_stop(s))
+        try:
+            yield
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
 
     def train(self) -> dict[str, Any]:
-        """Run to ``config.steps``; on Ctrl-C save and return with status 'interrupted'."""
+        """Run to ``config.steps``. On SIGINT/SIGTERM (or ``request_stop``) finish the episode,
+        save and return with status 'interrupted'; on an error leave latest.pt as it was (the
+        last one written between episodes), mark the run 'failed' and re-raise."""
         c, p = self.config, self.progress
         write_json(self.run.status, {"status": "running", "step": p.step})
-        previous = signal.signal(signal.SIGINT, self._handle_signal)
-        previous_term = signal.signal(signal.SIGTERM, self._handle_signal)
         started = time.perf_counter()
         bar = tqdm(total=c.steps, initial=p.step, unit="step", disable=not self.show_progress,
                    dynamic_ncols=True, desc=f"{c.algo} {c.scenario} seed {c.seed}",
@@ -213,40 +286,44 @@ class Trainer:
         self.last_window = (float("nan"),) * 3
         episode_return, length, epsilon = 0.0, 0, c.epsilon_start
         try:
-            while p.step < c.steps and not self._stop:
-                epsilon = self.schedule.value(p.step, p.episode)
-                action = self.agent.act(self.obs, epsilon, self.rng)
-                next_obs, reward, terminated, truncated, info = self.env.step(action)
-                self.replay.add(self.obs, action, reward, next_obs, terminated)
-                p.step += 1
-                length += 1
-                episode_return += reward
-                bar.update(1)
-                if p.step >= c.learning_starts and p.step % c.train_freq == 0:
-                    self._learn()
-                if c.target_update_unit == "steps" and p.step % c.target_update == 0:
-                    self.agent.sync_target()
-                if terminated or truncated:
-                    self._end_episode(episode_return, length, info, epsilon, started)
-                    low, mean, high = self.last_window
-                    bar.set_postfix(ep=p.episode, eps=f"{epsilon:.3f}",
-                                    win=f"{low:.2f}/{mean:.2f}/{high:.2f}", refresh=False)
-                    episode_return, length = 0.0, 0
-                    self.obs, _ = self.env.reset()
-                else:
-                    self.obs = next_obs
+            with self._stopping_on_signals():
+                while p.step < c.steps and not (self._stop_signal is not None and length == 0):
+                    epsilon = self.schedule.value(p.step, p.episode)
+                    action = self.agent.act(self.obs, epsilon, self.streams.exploration)
+                    next_obs, reward, terminated, truncated, info = self.env.step(action)
+                    self.replay.add(self.obs, action, reward, next_obs, terminated)
+                    p.step += 1
+                    length += 1
+                    episode_return += reward
+                    bar.update(1)
+                    if p.step >= c.learning_starts and p.step % c.train_freq == 0:
+                        self._learn()
+                    if c.target_update_unit == "steps" and p.step % c.target_update == 0:
+                        self.agent.sync_target()
+                    if terminated or truncated:
+                        self._end_episode(episode_return, length, info, epsilon, started)
+                        low, mean, high = self.last_window
+                        bar.set_postfix(ep=p.episode, eps=f"{epsilon:.3f}",
+                                        win=f"{low:.2f}/{mean:.2f}/{high:.2f}", refresh=False)
+                        episode_return, length = 0.0, 0
+                        self._start_episode()
+                    else:
+                        self.obs = next_obs
+                p.wall_s += time.perf_counter() - started
+                self._save(self.run.latest, with_replay=True)
+        except BaseException as exc:
+            write_json(self.run.status, {"status": "failed", "step": p.step,
+                                         "error": f"{type(exc).__name__}: {exc}"})
+            raise
         finally:
             bar.close()
-            signal.signal(signal.SIGINT, previous)
-            signal.signal(signal.SIGTERM, previous_term)
-            p.wall_s += time.perf_counter() - started
-            self._save(self.run.latest, with_replay=True)
             self.episodes_log.close()
             self.windows_log.close()
-        status = "interrupted" if self._stop else "finished"
+        status = "finished" if p.step >= c.steps else "interrupted"
         write_json(self.run.status, {"status": status, "step": p.step, "episode": p.episode,
                                      "wall_s": round(p.wall_s, 3)})
-        return {"status": status, "step": p.step, "episode": p.episode, "wall_s": p.wall_s}
+        return {"status": status, "step": p.step, "episode": p.episode, "wall_s": p.wall_s,
+                "signal": self._stop_signal}
 
 
 def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progress: bool = True,
@@ -259,3 +336,70 @@ def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progres
     if evaluate and result["status"] == "finished":
         result["evaluation"] = evaluate_finished_training(Path(out), config.eval_episodes)
     return result
+
+
+# -- reuse, resume or restart ---------------------------------------------------------------
+
+RunAction = Literal["start", "reuse", "evaluate", "resume", "restart"]
+
+
+def plan_run(config: TrainConfig, out: Path) -> tuple[RunAction, str]:
+    """What ``ensure_run`` will do with the directory ``out`` for ``config``, and why:
+
+    - ``start``: absent or empty;
+    - ``reuse``: finished with this config and budget, and evaluated with this many episodes;
+    - ``evaluate``: the same, but its evaluation.json is missing or of another size;
+    - ``resume``: otherwise, when checkpoints/latest.pt can continue as ``config``;
+    - ``restart``: otherwise; the directory is cleared first.
+
+    A directory holding anything a run does not write is refused (``RunDirectoryError``).
+    """
+    run = RunDir(Path(out))
+    if run.is_empty():
+        return "start", "new run"
+    run.require_run_files_only()
+    status = run.read_status()
+    try:
+        saved = json.loads(run.config.read_text(encoding="utf-8"))
+    except (FileNotFoundError, json.JSONDecodeError):
+        saved = None
+    finished = (status.get("status") == "finished" and status.get("step") == config.steps
+                and saved is not None and not config_changes(saved, config, ("eval_episodes",)))
+    if finished:
+        try:
+            evaluation = json.loads(run.evaluation.read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return "evaluate", "finished, not evaluated"
+        if evaluation.get("episodes") != config.eval_episodes:
+            return "evaluate", f"finished, evaluated on {evaluation.get('episodes')} episodes"
+        return "reuse", "finished"
+    try:
+        payload = load_checkpoint(run.latest)
+    except CheckpointError as exc:
+        return "restart", f"{status.get('status', 'no status')}; {exc}"
+    problem = resume_problem(payload, config)
+    if problem:
+        return "restart", f"{status.get('status', 'no status')}; latest.pt: {problem}"
+    return "resume", f"{status.get('status', 'no status')} at step {payload['progress']['step']}"
+
+
+def ensure_run(config: TrainConfig, out: Path, show_progress: bool = True) -> dict[str, Any]:
+    """Bring the run in ``out`` to a finished, evaluated ``config`` by the cheapest honest
+    route (see ``plan_run``); the result is ``train_run``'s plus ``action`` and ``reason``."""
+    from trainer.evaluation import evaluate_finished_training
+
+    out = Path(out)
+    action, reason = plan_run(config, out)
+    if action in ("reuse", "evaluate"):
+        status = RunDir(out).read_status()
+        result = {"status": "finished", "step": status["step"],
+                  "episode": status.get("episode", 0), "wall_s": status.get("wall_s", 0.0)}
+        result["evaluation"] = (
+            evaluate_finished_training(out, config.eval_episodes) if action == "evaluate"
+            else json.loads(RunDir(out).evaluation.read_text(encoding="utf-8")))
+    else:
+        if action == "restart":
+            RunDir(out).clear()
+        result = train_run(config, out, resume=action == "resume", show_progress=show_progress)
+    return {**result, "action": action, "reason": reason}
+
