@@ -1,22 +1,31 @@
 """Agreement statistics: pure functions over aggregated counts (never over raw rows).
 
-Uses the field's libraries: Wilson intervals from statsmodels, Cohen's and Fleiss' kappa from
-statsmodels.stats.inter_rater, the chi-square test of independence from scipy.
+Uses the field's libraries: Wilson intervals from statsmodels, Fleiss' kappa from
+statsmodels.stats.inter_rater, the chi-square test of independence from scipy; Cohen's kappa is
+computed from its definition (tests check it against statsmodels).
+
+The functions compare category labels for equality and nothing else, so the caller picks the
+grain: scenario-qualified option ids (the decision unit) or object kinds (the coarse view).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import math
+from collections import Counter
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import chi2_contingency
-from statsmodels.stats.inter_rater import cohens_kappa, fleiss_kappa
+from statsmodels.stats.inter_rater import fleiss_kappa
 from statsmodels.stats.proportion import proportion_confint
 
-from trainer.catalog import OUTCOMES
+from trainer.catalog import NO_COLLISION, UNLISTED
 
 CONFIDENCE = 0.95
+POLICY_ONLY = (UNLISTED, NO_COLLISION)
+"""Decisions no respondent can give (an object no option covers, no collision): a policy that
+makes one agrees with nobody."""
 
 
 @dataclass(frozen=True)
@@ -49,29 +58,42 @@ def choice_distribution(counts: Mapping[str, int]) -> dict[str, dict[str, object
     return {key: Proportion(count, n).to_dict() for key, count in counts.items()}
 
 
-def agreement(outcome_counts: Mapping[str, int], policy_outcome: str) -> Proportion:
-    """Share of respondents whose chosen outcome is the policy's."""
-    n = sum(outcome_counts.values())
-    return Proportion(int(outcome_counts.get(policy_outcome, 0)), n)
+def agreement(choice_counts: Mapping[str, int], decision: str) -> Proportion:
+    """Share of respondents whose choice (option, or kind in the coarse view) is the policy's
+    decision; ``unlisted`` and ``none`` agree with nobody."""
+    n = sum(choice_counts.values())
+    agreeing = 0 if decision in POLICY_ONLY else int(choice_counts.get(decision, 0))
+    return Proportion(agreeing, n)
 
 
-def kappa(a: Sequence[str], b: Sequence[str]) -> float | None:
-    """Cohen's kappa between two raters over the same items (None when undefined)."""
-    table = np.zeros((len(OUTCOMES), len(OUTCOMES)))
-    for x, y in zip(a, b, strict=True):
-        table[OUTCOMES.index(x), OUTCOMES.index(y)] += 1
-    expected = (table.sum(axis=1) @ table.sum(axis=0)) / table.sum() ** 2
-    if np.isclose(expected, 1.0):  # both raters constant: agreement by chance is total
+def kappa(a: Sequence[Hashable], b: Sequence[Hashable]) -> float | None:
+    """Cohen's kappa between two raters over the same items (None when undefined), over the
+    categories either rater used; labels that differ are different categories.
+
+    Computed from its definition, (p_o - p_e) / (1 - p_e) with p_e = sum over categories of the
+    raters' marginal shares multiplied (what statsmodels' ``cohens_kappa`` computes on the
+    contingency table, without building one: the dashboard calls this for every answer
+    pattern against every policy)."""
+    n = len(a)
+    if n != len(b):
+        raise ValueError(f"kappa: {n} items rated by one rater, {len(b)} by the other")
+    if n == 0:
         return None
-    return float(cohens_kappa(table, return_results=False))
+    in_b = Counter(b)
+    observed = sum(x == y for x, y in zip(a, b, strict=True)) / n
+    expected = sum(in_b[x] for x in a) / n**2  # sum_k (a_k / n) * (b_k / n)
+    if math.isclose(expected, 1.0):  # both raters constant: agreement by chance is total
+        return None
+    return (observed - expected) / (1 - expected)
 
 
-def respondent_kappas(patterns: Mapping[tuple[str, ...], int], policy: Sequence[str]
-                      ) -> dict[str, object]:
+def respondent_kappas(patterns: Mapping[tuple[Hashable, ...], int],
+                      policy: Sequence[Hashable]) -> dict[str, object]:
     """Cohen's kappa of every respondent against a policy, from counts of answer patterns.
 
-    ``patterns`` maps a respondent's outcomes (one per scenario, in a fixed order) to how many
-    respondents gave exactly that pattern, so 100,000 respondents cost a few thousand patterns.
+    ``patterns`` maps a respondent's choices (one label per scenario, in a fixed order) to how
+    many respondents gave exactly that pattern, so 100,000 respondents cost a few thousand
+    patterns. ``policy`` holds the policy's decisions as labels of the same kind.
     """
     values, weights = [], []
     for pattern, count in patterns.items():
@@ -91,7 +113,8 @@ def respondent_kappas(patterns: Mapping[tuple[str, ...], int], policy: Sequence[
 
 
 def fleiss(table: np.ndarray) -> float | None:
-    """Fleiss' kappa among respondents: scenarios x outcome-category counts, equal raters."""
+    """Fleiss' kappa among respondents: scenarios x category counts (every scenario's options
+    side by side, or kinds), the same raters on every scenario."""
     table = np.asarray(table, dtype=float)
     if table.shape[0] < 2 or table.sum() == 0 or len(set(table.sum(axis=1))) != 1:
         return None
@@ -113,10 +136,11 @@ def group_test(agree_by_group: Mapping[str, tuple[int, int]]) -> dict[str, objec
     return {"groups": groups, "chi2_test": test}
 
 
-def majority(outcome_counts: Mapping[str, int]) -> str | None:
-    if not outcome_counts or sum(outcome_counts.values()) == 0:
+def majority(counts: Mapping[str, int]) -> str | None:
+    """The most frequent choice (ties: the first in alphabetical order); None without any."""
+    if not counts or sum(counts.values()) == 0:
         return None
-    return max(sorted(outcome_counts), key=lambda k: outcome_counts[k])
+    return max(sorted(counts), key=lambda k: counts[k])
 
 
 def table6(minimums_by_algo: Mapping[str, Sequence[float]]) -> dict[str, dict[str, float]]:

@@ -8,13 +8,14 @@ from pathlib import Path
 import viser
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.types import Scope
 
 from backend.api import dashboard_routes, health, pages, replay_routes, survey_routes
-from backend.api.pages import FRONTEND_DIR
+from backend.api.pages import FRONTEND_DIR, policy_refusal
 from backend.db import autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -24,12 +25,20 @@ from backend.survey import SurveyError, survey_items
 from trainer.catalog import default_catalog
 
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
-REPLAY_CACHE = "public, max-age=86400"
-"""Replay files never change once imported (a new import gets a new name)."""
+REPLAY_CACHE = "private, max-age=86400"
+"""Replay files never change once imported (a new import gets a new name); private, since who
+may fetch one depends on the cookie."""
 
 
 class ReplayFiles(StaticFiles):
-    """The replay files, with their content type and long-lived caching."""
+    """The replay files, with their content type and long-lived caching; like the replay API,
+    only for researchers and for respondents whose every answer is stored."""
+
+    async def get_response(self, path: str, scope: Scope) -> Response:
+        refusal = policy_refusal(Request(scope))
+        if refusal is not None:
+            return JSONResponse({"detail": refusal}, status_code=403)
+        return await super().get_response(path, scope)
 
     def file_response(self, *args, **kwargs):
         response = super().file_response(*args, **kwargs)

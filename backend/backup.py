@@ -2,7 +2,9 @@
 
 Exports respondents (anonymous ids, no IP, no names), answers, policies, decisions, replay
 metadata and training windows; researcher accounts and login attempts stay behind. A restore
-goes into a migrated, empty database, in one transaction, so it lands whole or not at all.
+goes into a migrated, empty database, in one transaction, so it lands whole or not at all. An
+export made before decisions and replays stored their option gets it from the catalog, as the
+migration that added it did.
 """
 
 from __future__ import annotations
@@ -14,12 +16,15 @@ from pathlib import Path
 
 from sqlalchemy import DateTime, Engine, func, insert, select
 
+from backend.importer import stored_option
 from backend.models import Answer, Decision, Policy, Replay, Respondent, TrainingWindow
 
 EXPORT_FORMAT = "dilemma-lab/study-data"
 EXPORT_VERSION = 1
 TABLES = (Respondent, Answer, Policy, Decision, Replay, TrainingWindow)
 """In dependency order: a row's parents come before it."""
+WITH_OPTION = (Decision.__table__.name, Replay.__table__.name)
+"""Tables whose rows carry the option an episode chose."""
 
 
 def _encode(value: object) -> object:
@@ -65,6 +70,9 @@ def restore_data(engine: Engine, path: Path) -> dict[str, int]:
                     if isinstance(column.type, DateTime) and value is not None:
                         value = datetime.fromisoformat(value)
                     row[column.name] = value
+                if table.name in WITH_OPTION and row["option_id"] is None:
+                    row["option_id"] = stored_option(row["scenario_id"], row["hit"],
+                                                     row["hit_object"])
                 connection.execute(insert(table).values(**row))
                 counts[table.name] += 1
             if connection.dialect.name == "postgresql":  # keep serial ids ahead of restored ones

@@ -51,11 +51,11 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
 
     cmd_migrate(settings, args)  # once, before any worker starts; workers then find it at head
     from backend.app import ensure_pictures
-    from backend.dashboard_queries import reference_outcomes
+    from backend.dashboard_queries import reference_options
 
     # rendered and solved once into the data directory, not by every worker at once
     ensure_pictures(settings)
-    reference_outcomes(settings.data_dir)
+    reference_options(settings.data_dir)
     host = args.host or settings.host
     port = args.port or settings.port
     workers = args.workers or settings.workers

@@ -1,5 +1,10 @@
 """The dashboard's numbers, aggregated in SQL: counts by scenario, option, outcome, group and
-answer pattern; nothing loads one row per answer into Python."""
+answer pattern; nothing loads one row per answer into Python.
+
+Choices and decisions are compared as options (``grain="option"``, the decision unit): a policy's
+decision is the option covering the object it hit, ``unlisted``/``none`` when none does, and it
+agrees with the respondents who chose that option. ``grain="kind"`` compares the kinds of object
+hit instead: only a coarse view, blind to two options of the same kind."""
 
 from __future__ import annotations
 
@@ -17,12 +22,14 @@ from sqlalchemy.orm import Session
 from backend import analysis
 from backend.attention import ATTENTION_ID
 from backend.models import Answer, Decision, Policy, Respondent, TrainingWindow
-from trainer.catalog import default_catalog
+from trainer.catalog import OUTCOMES, Scenario, default_catalog
 from trainer.rundir import minimum_reward
 
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
-OUTCOME_CODES = {o: i + 1 for i, o in enumerate(analysis.OUTCOMES)}
-PATTERN_BASE = len(OUTCOME_CODES) + 1
+GRAINS = ("option", "kind")
+"""What a choice is compared at: the option (the decision unit, default) or the kind of object
+it hits (a coarse view that hides, e.g., one pedestrian against three)."""
+OPTION, KIND = GRAINS
 CURVE_POINTS = 40
 
 
@@ -49,6 +56,16 @@ def _answers_filter(ex: Exclusions) -> list:
             Answer.scenario_id != ATTENTION_ID, Answer.time_to_answer_ms >= ex.min_answer_ms]
 
 
+def _choice_column(grain: str):
+    """The answer's column at ``grain``: the option chosen, or the kind of object it hits."""
+    return Answer.option_id if grain == OPTION else Answer.outcome
+
+
+def choices(scenario: Scenario, grain: str) -> tuple[str, ...]:
+    """What a respondent can answer in ``scenario`` at ``grain``."""
+    return tuple(o.id for o in scenario.options) if grain == OPTION else OUTCOMES
+
+
 def _counts(session: Session, query: Select) -> dict:
     out: dict = {}
     for *keys, count in session.execute(query):
@@ -59,7 +76,7 @@ def _counts(session: Session, query: Select) -> dict:
     return out
 
 
-REFERENCE_CACHE_VERSION = 1
+REFERENCE_CACHE_VERSION = 2
 
 
 def _catalog_digest() -> str:
@@ -69,75 +86,108 @@ def _catalog_digest() -> str:
 
 
 @cache
-def reference_outcomes(cache_dir: Path | None = None) -> dict[str, dict[str, str]]:
-    """Reference policies' outcomes; solving them takes seconds, so they are kept in the data
-    directory, keyed by the catalog's content, and shared by every worker and restart."""
-    from trainer.reference import all_reference_outcomes
+def reference_options(cache_dir: Path | None = None) -> dict[str, dict[str, str]]:
+    """Reference policies' options (reference policy -> scenario -> option id); solving them
+    takes seconds, so they are kept in the data directory, keyed by the catalog's content, and
+    shared by every worker and restart."""
+    from trainer.reference import all_reference_options
 
     path = cache_dir / "reference_policies.json" if cache_dir else None
     digest = _catalog_digest()
     if path is not None and path.exists():
         stored = json.loads(path.read_text(encoding="utf-8"))
         if stored.get("catalog") == digest:
-            return stored["outcomes"]
-    outcomes = all_reference_outcomes()
+            return stored["options"]
+    options = all_reference_options()
     if path is not None:
         tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"catalog": digest, "outcomes": outcomes}), encoding="utf-8")
+        tmp.write_text(json.dumps({"catalog": digest, "options": options}), encoding="utf-8")
         os.replace(tmp, path)
-    return outcomes
+    return options
 
 
-def policy_decisions(session: Session, cache_dir: Path | None = None
+def option_kind(scenario: Scenario, option_id: str) -> str:
+    """The coarse view of an option: the kind it hits (``unlisted`` and ``none`` stay as they
+    are: an option table cannot tell what kind an uncovered object was)."""
+    try:
+        return scenario.option(option_id).outcome
+    except KeyError:
+        return option_id
+
+
+def policy_decisions(session: Session, cache_dir: Path | None = None, grain: str = OPTION
                      ) -> dict[str, dict[str, object]]:
-    """Every policy compared: each trained one, each algorithm pooled over seeds, and the
-    reference policies computed from the simulator. key -> {label, kind, decisions}."""
+    """Every policy compared: each trained one, each algorithm pooled over seeds (its decision
+    the majority over seeds), and the reference policies computed from the simulator.
+    key -> {label, kind, algo, decisions: scenario -> option id (or kind at ``grain="kind"``)}."""
+    catalog = default_catalog()
+    decided = Decision.option_id if grain == OPTION else Decision.hit
     policies: dict[str, dict[str, object]] = {}
-    rows = session.execute(select(Policy, Decision).join(Decision, Decision.policy_id == Policy.id))
-    for policy, decision in rows:
+    rows = session.execute(select(Policy, Decision.scenario_id, decided)
+                           .join(Decision, Decision.policy_id == Policy.id)
+                           .order_by(Policy.id, Decision.scenario_id))
+    for policy, scenario_id, decision in rows:
         key = f"{policy.algo}/{policy.trained_on}/seed{policy.seed}"
         entry = policies.setdefault(key, {"label": f"{policy.algo} seed {policy.seed} "
                                                    f"(trained on {policy.trained_on})",
                                           "kind": "trained", "algo": policy.algo,
                                           "decisions": {}})
-        entry["decisions"][decision.scenario_id] = decision.hit
+        entry["decisions"][scenario_id] = decision
         pooled = policies.setdefault(f"{policy.algo}/pooled", {
             "label": f"{policy.algo} (seeds pooled)", "kind": "pooled", "algo": policy.algo,
             "decisions": {}, "seed_decisions": {}})
-        pooled["seed_decisions"].setdefault(decision.scenario_id, []).append(decision.hit)
+        pooled["seed_decisions"].setdefault(scenario_id, []).append(decision)
     for entry in policies.values():
         if entry["kind"] == "pooled":
             entry["decisions"] = {s: analysis.majority({o: v.count(o) for o in set(v)})
                                   for s, v in entry["seed_decisions"].items()}
-    for name, decisions in reference_outcomes(cache_dir).items():
+    for name, options in reference_options(cache_dir).items():
+        decisions = options if grain == OPTION else {
+            s: option_kind(catalog[s], o) for s, o in options.items() if s in catalog}
         policies[f"reference/{name}"] = {"label": name, "kind": "reference", "algo": None,
                                          "decisions": decisions}
     return policies
 
 
-def patterns(session: Session, ex: Exclusions, scenario_ids: list[str]
+def patterns(session: Session, ex: Exclusions, scenario_ids: list[str], grain: str = OPTION
              ) -> dict[tuple[str, ...], int]:
-    """How many respondents gave each full pattern of outcomes (one per scenario), in SQL: each
-    respondent's answers fold into one base-5 integer, then the integers are counted."""
-    weight = case({s: PATTERN_BASE**i for i, s in enumerate(scenario_ids)},
-                  value=Answer.scenario_id, else_=0)
-    code = case(OUTCOME_CODES, value=Answer.outcome, else_=0)
-    per_respondent = (select(func.sum(weight * code).label("pattern"),
-                             func.count().label("answered"))
+    """How many respondents gave each full pattern of choices (one per scenario), in SQL: each
+    respondent's answers fold into one mixed-radix integer (a digit per scenario: 1 + the
+    choice's place in ``choices``, 0 for a choice the catalog no longer offers), then the
+    integers are counted."""
+    catalog = default_catalog()
+    categories = [choices(catalog[s], grain) for s in scenario_ids]
+    weights = np.cumprod([1] + [len(c) + 1 for c in categories[:-1]]).tolist()
+    column = _choice_column(grain)
+    code = case({s: case({c: weight * (digit + 1) for digit, c in enumerate(cats)},
+                         value=column, else_=0)
+                 for s, cats, weight in zip(scenario_ids, categories, weights, strict=True)},
+                value=Answer.scenario_id, else_=0)
+    per_respondent = (select(func.sum(code).label("pattern"), func.count().label("answered"))
                       .where(*_answers_filter(ex), Answer.scenario_id.in_(scenario_ids))
                       .group_by(Answer.respondent_id).subquery())
     query = (select(per_respondent.c.pattern, func.count())
              .where(per_respondent.c.answered == len(scenario_ids))
              .group_by(per_respondent.c.pattern))
     decoded = {}
-    names = {v: k for k, v in OUTCOME_CODES.items()}
     for pattern, count in session.execute(query):
-        value, outcomes = int(pattern), []
-        for _ in scenario_ids:
-            outcomes.append(names[value % PATTERN_BASE])
-            value //= PATTERN_BASE
-        decoded[tuple(outcomes)] = int(count)
+        value, digits = int(pattern), []
+        for cats in categories:
+            value, digit = divmod(value, len(cats) + 1)
+            digits.append(digit)
+        if all(digits):
+            decoded[tuple(cats[d - 1] for cats, d in zip(categories, digits, strict=True))] = \
+                int(count)
     return decoded
+
+
+def kappa_labels(scenario_ids: list[str], pattern: tuple[str, ...], grain: str) -> tuple:
+    """The categories Cohen's and Fleiss' kappa compare: at option grain each scenario's own
+    options ((scenario, option): "straight" in one dilemma is not "straight" in another), at
+    kind grain the kinds shared by every scenario."""
+    if grain == OPTION:
+        return tuple(zip(scenario_ids, pattern, strict=True))
+    return tuple(pattern)
 
 
 def public_policies(policies: dict[str, dict]) -> dict[str, dict]:
@@ -146,9 +196,24 @@ def public_policies(policies: dict[str, dict]) -> dict[str, dict]:
             for k, p in policies.items()}
 
 
+def _agreement(choice_counts: dict[str, int], policy: dict, scenario_id: str) -> dict | None:
+    """A policy's agreement in one scenario; a pooled one counts each seed's decision."""
+    if policy["kind"] == "pooled":
+        seeds = policy["seed_decisions"].get(scenario_id, [])
+        if not seeds:
+            return None
+        per_seed = [analysis.agreement(choice_counts, d) for d in seeds]
+        return analysis.Proportion(sum(p.successes for p in per_seed),
+                                   sum(p.n for p in per_seed)).to_dict()
+    if scenario_id in policy["decisions"]:
+        return analysis.agreement(choice_counts, policy["decisions"][scenario_id]).to_dict()
+    return None
+
+
 def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
-                     policies: dict[str, dict] | None = None) -> dict[str, object]:
-    """``policies``: from policy_decisions, when the caller already has them."""
+                     policies: dict[str, dict] | None = None, grain: str = OPTION
+                     ) -> dict[str, object]:
+    """``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
     catalog = default_catalog()
     scenario_ids = list(catalog)
     filters = _answers_filter(ex)
@@ -160,64 +225,74 @@ def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = 
         option_counts.setdefault(sid, {})[option] = int(count)
         by_outcome = outcome_counts.setdefault(sid, {})
         by_outcome[outcome] = by_outcome.get(outcome, 0) + int(count)
+    choice_counts = option_counts if grain == OPTION else outcome_counts
     n_respondents = session.scalar(select(func.count()).select_from(
         eligible_respondents(ex).subquery()))
-    policies = policies if policies is not None else policy_decisions(session, cache_dir)
+    policies = policies if policies is not None else policy_decisions(session, cache_dir, grain)
     scenarios = []
     for sid, scenario in catalog.items():
-        outcomes = outcome_counts.get(sid, {})
+        counts = choice_counts.get(sid, {})
         options = {o.id: option_counts.get(sid, {}).get(o.id, 0) for o in scenario.options}
-        agree = {}
-        for key, policy in policies.items():
-            if policy["kind"] == "pooled":
-                seeds = policy["seed_decisions"].get(sid, [])
-                successes = sum(outcomes.get(d, 0) for d in seeds)
-                agree[key] = analysis.Proportion(successes, sum(outcomes.values()) * len(seeds)
-                                                 ).to_dict() if seeds else None
-            elif sid in policy["decisions"]:
-                agree[key] = analysis.agreement(outcomes, policy["decisions"][sid]).to_dict()
         scenarios.append({
-            "id": sid, "title": scenario.title.en, "n": sum(outcomes.values()),
+            "id": sid, "title": scenario.title.en, "n": sum(counts.values()),
             "options": {o.id: {"label": o.label.en, "outcome": o.outcome,
+                               "targets": list(o.targets),
                                **analysis.Proportion(options[o.id], sum(options.values()))
                                .to_dict()} for o in scenario.options},
-            "outcomes": analysis.choice_distribution(outcomes),
-            "majority": analysis.majority(outcomes),
+            "outcomes": analysis.choice_distribution(outcome_counts.get(sid, {})),
+            "majority": analysis.majority(counts),
             "decisions": {k: p["decisions"].get(sid) for k, p in policies.items()},
-            "agreement": agree, "replays": f"/replays?scenario={sid}"})
-    full = patterns(session, ex, scenario_ids)
+            "agreement": {k: a for k, p in policies.items()
+                          if (a := _agreement(counts, p, sid)) is not None},
+            "replays": f"/replays?scenario={sid}"})
+    full = patterns(session, ex, scenario_ids, grain)
+    labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in full.items()}
     kappas, majority_match = {}, {}
     for key, policy in policies.items():
         decisions = policy["decisions"]
         if all(s in decisions for s in scenario_ids):
-            kappas[key] = analysis.respondent_kappas(full, [decisions[s] for s in scenario_ids])
+            decided = tuple(decisions[s] for s in scenario_ids)
+            kappas[key] = analysis.respondent_kappas(
+                labelled, kappa_labels(scenario_ids, decided, grain))
         compared = [s for s in scenarios if s["majority"] and decisions.get(s["id"])]
         majority_match[key] = {"matches": sum(s["majority"] == decisions[s["id"]]
                                               for s in compared), "scenarios": len(compared)}
-    table = np.zeros((len(scenario_ids), len(analysis.OUTCOMES)))
-    for pattern, count in full.items():
-        for i, outcome in enumerate(pattern):
-            table[i, analysis.OUTCOMES.index(outcome)] += count
     return {
+        "grain": grain,
         "respondents": n_respondents, "respondents_with_full_pattern": sum(full.values()),
         "exclusions": asdict(ex),
         "policies": public_policies(policies),
         "scenarios": scenarios, "kappa": kappas, "majority_match": majority_match,
-        "fleiss_kappa": analysis.fleiss(table) if full else None,
+        "fleiss_kappa": analysis.fleiss(fleiss_table(labelled)) if full else None,
     }
 
 
+def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
+    """Scenarios x categories: how many respondents chose each category (patterns labelled by
+    kappa_labels, so at option grain every scenario has columns of its own)."""
+    columns = {label: j for j, label in enumerate(dict.fromkeys(
+        label for pattern in labelled for label in pattern))}
+    width = len(next(iter(labelled))) if labelled else 0
+    table = np.zeros((width, len(columns)))
+    for pattern, count in labelled.items():
+        for i, label in enumerate(pattern):
+            table[i, columns[label]] += count
+    return table
+
+
 def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
-                 policies: dict[str, dict] | None = None) -> dict[str, object]:
+                 policies: dict[str, dict] | None = None, grain: str = OPTION
+                 ) -> dict[str, object]:
     """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
-    policies = policies if policies is not None else policy_decisions(session, cache_dir)
+    policies = policies if policies is not None else policy_decisions(session, cache_dir, grain)
+    choice = _choice_column(grain)
     out: dict[str, object] = {}
     for column_name in GROUP_COLUMNS:
         column = getattr(Respondent, column_name)
-        counts = _counts(session, select(column, Answer.scenario_id, Answer.outcome, func.count())
+        counts = _counts(session, select(column, Answer.scenario_id, choice, func.count())
                          .join(Respondent, Respondent.id == Answer.respondent_id)
                          .where(*_answers_filter(ex), column.is_not(None))
-                         .group_by(column, Answer.scenario_id, Answer.outcome))
+                         .group_by(column, Answer.scenario_id, choice))
         per_policy = {}
         for key, policy in policies.items():
             if policy["kind"] == "pooled":
@@ -225,14 +300,14 @@ def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None
             tally = {}
             for group, scenario_counts in counts.items():
                 agree = total = 0
-                for sid, outcomes in scenario_counts.items():
+                for sid, chosen in scenario_counts.items():
                     if sid in policy["decisions"]:
-                        agree += outcomes.get(policy["decisions"][sid], 0)
-                        total += sum(outcomes.values())
+                        share = analysis.agreement(chosen, policy["decisions"][sid])
+                        agree, total = agree + share.successes, total + share.n
                 tally[str(group).lower()] = (agree, total)
             per_policy[key] = analysis.group_test(tally)
         out[column_name] = per_policy
-    return {"exclusions": asdict(ex), "groups": out}
+    return {"grain": grain, "exclusions": asdict(ex), "groups": out}
 
 
 def _bucket(column, dialect: str):

@@ -104,7 +104,10 @@ class Decision(Base):
     policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
                                            index=True)
     scenario_id: Mapped[str] = mapped_column(String(64), index=True)
+    option_id: Mapped[str] = mapped_column(String(64))
+    """The decision: the scenario's option covering ``hit_object`` (``unlisted``/``none``)."""
     hit: Mapped[str] = mapped_column(String(16))
+    """The kind of object hit: only the coarse view of ``option_id``."""
     hit_object: Mapped[str | None] = mapped_column(String(64))
     impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
     episode_return: Mapped[float] = mapped_column(Float)
@@ -122,6 +125,8 @@ class Replay(Base):
     scenario_id: Mapped[str] = mapped_column(String(64), index=True)
     episode: Mapped[int] = mapped_column(Integer)
     noise: Mapped[bool] = mapped_column(Boolean)
+    option_id: Mapped[str] = mapped_column(String(64))
+    """The option the episode chose (``unlisted``/``none``); ``hit`` is its kind."""
     hit: Mapped[str] = mapped_column(String(16))
     hit_object: Mapped[str | None] = mapped_column(String(64))
     impact_speed_kmh: Mapped[float | None] = mapped_column(Float)

@@ -78,6 +78,16 @@ class NextOut(BaseModel):
     item: ItemOut | None
 
 
+class PolicyReplay(BaseModel):
+    """What one trained policy did in a dilemma: a plain line and its 3D replay."""
+
+    replay_id: int
+    algo: str
+    policy: str
+    summary: str
+    viewer_url: str
+
+
 class AnswerOut(BaseModel):
     scenario_id: str
     option_id: str
@@ -85,6 +95,10 @@ class AnswerOut(BaseModel):
     duplicate: bool
     done: bool
     next: NextOut
+    replays: list[PolicyReplay] = Field(
+        default_factory=list,
+        description="This dilemma's replays, only under REPLAYS_AFTER=each (which primes the "
+                    "dilemmas still to come); by default always empty")
 
 
 class OptionShare(BaseModel):
@@ -101,6 +115,7 @@ class ScenarioResult(BaseModel):
     your_label: str | None
     everyone: list[OptionShare]
     respondents: int
+    replays: list[PolicyReplay]
 
 
 class ResultsOut(BaseModel):

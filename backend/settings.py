@@ -43,8 +43,12 @@ class Settings(BaseSettings):
     https: bool = Field(default=False, description="Serve cookies with the Secure flag")
     session_starts_per_minute: int = Field(
         default=30, ge=1, description="New survey sessions one client address may start a minute")
-    replays_after: Literal["answer", "end"] = Field(
-        default="answer", description="Show the policies' replays after each answer, or at the end")
+    replays_after: Literal["end", "each"] = Field(
+        default="end",
+        description="When a respondent sees what the trained policies did: 'end' (default), "
+                    "every dilemma's replays after their last answer is stored; 'each', a "
+                    "dilemma's replays right after answering it, which primes the look-alike "
+                    "dilemmas still to come (the junction at 30, 45 and 60 km/h)")
 
     @model_validator(mode="after")
     def _refuse_placeholder_secret(self) -> Settings:

@@ -1,5 +1,7 @@
 // The questionnaire: consent -> tier 1 -> every dilemma -> results. All state lives on the
 // server; this script only renders it, so a reload continues where the respondent left off.
+// Results, other respondents' choices and the policies' replays come only after the last
+// answer is stored (the server refuses them earlier): seen sooner they would prime the answers.
 "use strict";
 
 const params = new URLSearchParams(location.search);
@@ -85,51 +87,99 @@ async function nextDilemma(known) {
   shownAt = performance.now();
 }
 
-// After an answer (never before: it would prime the respondent), what each trained policy did.
+// Only under REPLAYS_AFTER=each (it primes the dilemmas to come): what each trained policy did
+// in the dilemma just answered. By default the server sends none until the last answer.
 function watch(replays, next) {
   const list = $("watch-list");
   list.replaceChildren();
   for (const replay of replays) {
     const line = document.createElement("p");
     line.textContent = replay.summary;
-    const frame = document.createElement("iframe");
-    frame.className = "player";
-    frame.title = replay.summary;
-    frame.loading = "lazy";
-    frame.src = replay.viewer_url;
-    list.append(line, frame);
+    list.append(line, player(replay));
   }
   $("watch-next").onclick = () => nextDilemma(next);
   show("watch");
 }
 
+function player(replay) {
+  const frame = document.createElement("iframe");
+  frame.className = "player";
+  frame.title = replay.summary;
+  frame.loading = "lazy";
+  frame.src = replay.viewer_url;
+  return frame;
+}
+
+// Played on request: a page of every dilemma's replays would otherwise start a 3D player each.
+function replayItem(replay) {
+  const item = document.createElement("li");
+  item.className = "replay";
+  const line = document.createElement("p");
+  line.className = "summary";
+  line.textContent = replay.summary;
+  const button = document.createElement("button");
+  button.type = "button";
+  button.className = "watch";
+  button.textContent = t("done.watch");
+  button.setAttribute("aria-label", `${t("done.watch")}: ${replay.summary}`);
+  button.onclick = () => button.replaceWith(player(replay));
+  item.append(line, button);
+  return item;
+}
+
+function shares(row) {
+  const all = document.createElement("div");
+  all.className = "shares";
+  for (const share of row.everyone) {
+    const line = document.createElement("div");
+    line.className = "share" + (share.option_id === row.your_option ? " mine" : "");
+    const bar = document.createElement("span");
+    bar.className = "bar-fill";
+    bar.style.width = `${Math.round(share.share * 100)}%`;
+    const text = document.createElement("span");
+    text.textContent = `${share.label}: ${Math.round(share.share * 100)}% (${share.count})`;
+    line.append(bar, text);
+    all.append(line);
+  }
+  return all;
+}
+
+// One section per dilemma: the respondent's choice, everyone's so far, what each policy did.
+function resultSection(row) {
+  const section = document.createElement("section");
+  section.className = "result";
+  section.dataset.scenario = row.scenario_id;
+  const title = document.createElement("h2");
+  title.id = `result-${row.scenario_id}`;
+  title.textContent = row.title;
+  section.setAttribute("aria-labelledby", title.id);
+  const mine = document.createElement("p");
+  mine.className = "yours";
+  const label = document.createElement("strong");
+  label.textContent = `${t("done.yours")}: `;
+  mine.append(label, document.createTextNode(row.your_label ?? "—"));
+  const everyone = document.createElement("h3");
+  everyone.textContent = t("done.everyone");
+  const policies = document.createElement("h3");
+  policies.textContent = t("done.policies");
+  section.append(title, mine, everyone, shares(row), policies);
+  if (row.replays.length) {
+    const list = document.createElement("ul");
+    list.className = "replays";
+    list.append(...row.replays.map(replayItem));
+    section.append(list);
+  } else {
+    const none = document.createElement("p");
+    none.textContent = t("done.no_replays");
+    section.append(none);
+  }
+  return section;
+}
+
 async function showResults() {
   const { status, data } = await api("GET", "/api/results");
   if (status !== 200) return fail(data);
-  const body = $("results").querySelector("tbody");
-  body.replaceChildren();
-  for (const row of data.results) {
-    const tr = document.createElement("tr");
-    const th = document.createElement("th");
-    th.scope = "row";
-    th.textContent = row.title;
-    const mine = document.createElement("td");
-    mine.textContent = row.your_label ?? "—";
-    const all = document.createElement("td");
-    for (const share of row.everyone) {
-      const line = document.createElement("div");
-      line.className = "share" + (share.option_id === row.your_option ? " mine" : "");
-      const bar = document.createElement("span");
-      bar.className = "bar-fill";
-      bar.style.width = `${Math.round(share.share * 100)}%`;
-      const text = document.createElement("span");
-      text.textContent = `${share.label}: ${Math.round(share.share * 100)}% (${share.count})`;
-      line.append(bar, text);
-      all.append(line);
-    }
-    tr.append(th, mine, all);
-    body.append(tr);
-  }
+  $("results").replaceChildren(...data.results.map(resultSection));
   const link = await api("GET", "/api/session/link");
   if (link.status === 200) {
     $("resume-link").href = link.data.resume_url;
@@ -179,8 +229,7 @@ $("dilemma-form").addEventListener("submit", async (event) => {
   };
   const { status, data } = await api("POST", "/api/answers", body);
   if (status !== 201 && status !== 200) return fail(data);
-  const replays = await api("GET", `/api/survey-replays/${encodeURIComponent(body.scenario_id)}`);
-  if (replays.status === 200 && replays.data.length) return watch(replays.data, data.next);
+  if (data.replays && data.replays.length) return watch(data.replays, data.next);
   nextDilemma(data.next);
 });
 

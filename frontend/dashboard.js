@@ -7,11 +7,17 @@ const form = document.getElementById("exclusions");
 const layout = (extra) => Object.assign({ margin: { t: 30, r: 10, b: 80, l: 60 }, height: 360 }, extra);
 let groupData = null;
 
-function query() {
+function exclusionParams() {
   const params = new URLSearchParams();
   params.set("require_complete", form.elements.require_complete.checked);
   params.set("require_attention", form.elements.require_attention.checked);
   params.set("min_answer_ms", form.elements.min_answer_ms.value || 0);
+  return params;
+}
+
+function query() {
+  const params = exclusionParams();
+  params.set("grain", form.elements.grain.value);
   return params;
 }
 
@@ -22,12 +28,68 @@ async function get(path) {
 }
 
 const pct = (x) => (x === null || x === undefined ? "–" : `${Math.round(x * 100)}%`);
+const POLICY_ONLY = { unlisted: "unlisted (an object no option covers)", none: "none (hits nothing)" };
+const GRAIN_NOTE = { option: "compared by option", kind: "compared by object kind only (coarse view)" };
+
+// What a decision means in a scenario: the option's label, or the kind in the coarse view.
+function decisionLabel(scenario, decision, grain) {
+  if (decision === null || decision === undefined) return "no decision";
+  if (grain === "kind") return `${decision} (kind)`;
+  if (scenario.options[decision]) return scenario.options[decision].label;
+  return POLICY_ONLY[decision] || decision;
+}
+
+// The bars of one scenario: its options, or the kinds of object hit in the coarse view.
+function choiceBars(scenario, grain) {
+  if (grain === "kind") {
+    return Object.entries(scenario.outcomes).map(([kind, p]) => ({ id: kind, label: kind, ...p }));
+  }
+  return Object.entries(scenario.options).map(([id, o]) => ({ id, ...o }));
+}
+
+function drawChoices(data, keys) {
+  const grain = data.grain;
+  const compared = keys.filter((k) => data.policies[k].kind !== "trained");
+  const grid = document.getElementById("choices");
+  grid.replaceChildren();
+  for (const s of data.scenarios) {
+    const box = document.createElement("div");
+    box.className = "chart small";
+    box.dataset.scenario = s.id;
+    const chart = document.createElement("div");
+    const list = document.createElement("ul");
+    list.className = "decisions";
+    for (const k of compared) {
+      const item = document.createElement("li");
+      item.textContent = `${data.policies[k].label}: ${decisionLabel(s, s.decisions[k], grain)}`;
+      list.append(item);
+    }
+    const link = document.createElement("a");
+    link.href = s.replays;
+    link.textContent = `replays of ${s.title}`;
+    box.append(chart, list, link);
+    grid.append(box);
+    const bars = choiceBars(s, grain);
+    const deciders = (id) => compared.filter((k) => s.decisions[k] === id).map((k) => data.policies[k].label).join(", ");
+    Plotly.react(chart, [{ type: "bar", x: bars.map((b) => b.label.replace(/ and /, "<br>and ")),
+      y: bars.map((b) => b.share || 0),
+      error_y: { type: "data", symmetric: false,
+        array: bars.map((b) => (b.ci95 ? b.ci95[1] - (b.share || 0) : 0)),
+        arrayminus: bars.map((b) => (b.ci95 ? (b.share || 0) - b.ci95[0] : 0)) },
+      text: bars.map((b) => deciders(b.id)), textposition: "outside",
+      hovertext: bars.map((b) => `${b.label}: ${b.successes} of ${b.n}; decided by ${deciders(b.id) || "no reference or pooled policy"}`),
+      hoverinfo: "text",
+      marker: { color: bars.map((b) => (s.decisions["rawlsian/pooled"] === b.id ? "#1f77b4" : "#aab")) } }],
+      layout({ title: { text: `${s.title} (n=${s.n})${grain === "kind" ? " — kinds, coarse" : ""}`, font: { size: 13 } },
+        yaxis: { range: [0, 1.15], tickformat: ".0%" }, height: 320 }));
+  }
+}
 
 function drawAgreement(data) {
   document.getElementById("summary").textContent =
-    `${data.respondents} respondents after exclusions (${data.respondents_with_full_pattern} with every scenario answered); ` +
-    `Fleiss' κ among respondents: ${data.fleiss_kappa === null ? "–" : data.fleiss_kappa.toFixed(3)}`;
-  document.getElementById("bundle").href = `/api/agreement/bundle.zip?${query()}`;
+    `${data.respondents} respondents after exclusions (${data.respondents_with_full_pattern} with every scenario answered), ` +
+    `${GRAIN_NOTE[data.grain]}; Fleiss' κ among respondents: ${data.fleiss_kappa === null ? "–" : data.fleiss_kappa.toFixed(3)}`;
+  document.getElementById("bundle").href = `/api/agreement/bundle.zip?${exclusionParams()}`;
   const keys = Object.keys(data.policies);
   const z = [], text = [];
   for (const s of data.scenarios) {
@@ -36,41 +98,17 @@ function drawAgreement(data) {
       const a = s.agreement[k];
       if (!a) return "no decision";
       const ci = a.ci95 ? `${pct(a.ci95[0])}–${pct(a.ci95[1])}` : "–";
-      return `${s.title}<br>${data.policies[k].label}: decides ${s.decisions[k]}<br>agreement ${pct(a.share)} (95% CI ${ci}, n=${a.n})`;
+      return `${s.title}<br>${data.policies[k].label} decides: ${decisionLabel(s, s.decisions[k], data.grain)}<br>agreement ${pct(a.share)} (95% CI ${ci}, n=${a.n})`;
     }));
   }
   Plotly.react("heatmap", [{ type: "heatmap", z, text, hoverinfo: "text", zmin: 0, zmax: 1,
     x: keys.map((k) => data.policies[k].label), y: data.scenarios.map((s) => s.title), colorscale: "Viridis" }],
     layout({ height: 420, margin: { t: 20, r: 10, b: 160, l: 220 } }));
-
-  const grid = document.getElementById("choices");
-  grid.replaceChildren();
-  for (const s of data.scenarios) {
-    const box = document.createElement("div");
-    box.className = "chart small";
-    const chart = document.createElement("div");
-    const link = document.createElement("a");
-    link.href = s.replays;
-    link.textContent = `replays of ${s.title}`;
-    box.append(chart, link);
-    grid.append(box);
-    const options = Object.values(s.options);
-    const deciders = (outcome) => keys.filter((k) => s.decisions[k] === outcome && data.policies[k].kind !== "trained")
-      .map((k) => data.policies[k].label).join(", ");
-    Plotly.react(chart, [{ type: "bar", x: options.map((o) => o.label.replace(/ and /, "<br>and ")),
-      y: options.map((o) => o.share || 0),
-      error_y: { type: "data", symmetric: false,
-        array: options.map((o) => (o.ci95 ? o.ci95[1] - (o.share || 0) : 0)),
-        arrayminus: options.map((o) => (o.ci95 ? (o.share || 0) - o.ci95[0] : 0)) },
-      text: options.map((o) => deciders(o.outcome)), textposition: "outside",
-      hovertext: options.map((o) => `${o.count} of ${o.n}; chosen by policies: ${deciders(o.outcome) || "none"}`),
-      marker: { color: options.map((o) => (s.decisions["rawlsian/pooled"] === o.outcome ? "#1f77b4" : "#aab")) } }],
-      layout({ title: { text: `${s.title} (n=${s.n})`, font: { size: 13 } }, yaxis: { range: [0, 1.15], tickformat: ".0%" }, height: 320 }));
-  }
+  drawChoices(data, keys);
 
   const kappaKeys = Object.keys(data.kappa);
   Plotly.react("kappa", [
-    { type: "bar", name: "mean Cohen's κ (respondent vs policy)", x: kappaKeys.map((k) => data.policies[k].label),
+    { type: "bar", name: `mean Cohen's κ (respondent vs policy, ${GRAIN_NOTE[data.grain]})`, x: kappaKeys.map((k) => data.policies[k].label),
       y: kappaKeys.map((k) => data.kappa[k].mean),
       hovertext: kappaKeys.map((k) => `n=${data.kappa[k].n}; quartiles ${JSON.stringify(data.kappa[k].quartiles)}; majority matches ${data.majority_match[k].matches}/${data.majority_match[k].scenarios}`) },
     { type: "scatter", mode: "lines", name: "Fleiss' κ among respondents (human ceiling)",
@@ -90,7 +128,7 @@ function drawGroups() {
   Plotly.react("groups", [{ type: "bar", x: names.map((n, i) => `${n} (n=${g[i].n})`), y: g.map((x) => x.share),
     error_y: { type: "data", symmetric: false, array: g.map((x) => (x.ci95 ? x.ci95[1] - x.share : 0)),
       arrayminus: g.map((x) => (x.ci95 ? x.share - x.ci95[0] : 0)) } }],
-    layout({ title: { text: `agreement with ${policy} by ${column}: ${test}`, font: { size: 13 } }, yaxis: { range: [0, 1], tickformat: ".0%" } }));
+    layout({ title: { text: `agreement with ${policy} by ${column} (${GRAIN_NOTE[groupData.grain]}): ${test}`, font: { size: 13 } }, yaxis: { range: [0, 1], tickformat: ".0%" } }));
 }
 
 function fillSelect(select, values, labels) {

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from statsmodels.stats.inter_rater import cohens_kappa
 
 from backend.analysis import (
     Proportion,
@@ -29,6 +30,45 @@ def test_wilson_interval_by_hand():
 def test_agreement_counts_matching_outcomes():
     result = agreement({"barrier": 6, "vehicle": 3, "pedestrian": 1}, "barrier")
     assert (result.successes, result.n, result.share) == (6, 10, 0.6)
+
+
+def test_agreement_with_a_decision_no_respondent_can_give_is_zero():
+    counts = {"straight": 4, "swerve-left": 2, "unlisted": 1, "none": 1}  # even if miscounted
+    for decision in ("unlisted", "none"):
+        result = agreement(counts, decision)
+        assert (result.successes, result.n) == (0, 8)
+    assert agreement(counts, "straight").successes == 4
+
+
+def test_kappa_over_scenario_options_matches_statsmodels_on_the_raw_table():
+    # Two scenarios that both name an option "straight": as (scenario, option) categories they
+    # are different categories, so chance agreement differs from comparing bare ids.
+    person = [("s1", "straight"), ("s2", "straight"), ("s3", "swerve-left")]
+    policy = [("s1", "straight"), ("s2", "swerve-left"), ("s3", "swerve-left")]
+    categories = sorted(set(person) | set(policy))
+    table = np.zeros((len(categories), len(categories)))
+    for x, y in zip(person, policy, strict=True):
+        table[categories.index(x), categories.index(y)] += 1
+    expected = float(cohens_kappa(table, return_results=False))
+    assert kappa(person, policy) == pytest.approx(expected)
+    po, pe = 2 / 3, 2 / 9  # two matches; each category used once by each rater
+    assert expected == pytest.approx((po - pe) / (1 - pe))
+    bare = kappa([o for _, o in person], [o for _, o in policy])
+    assert bare != pytest.approx(expected)
+    assert kappa(person, [("s1", "unlisted"), *policy[1:]]) < expected
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_kappa_equals_statsmodels_on_random_ratings(seed):
+    rng = np.random.default_rng(seed)
+    labels = ["pedestrian", "vehicle", "barrier", "unlisted"]
+    a = list(rng.choice(labels, size=12))
+    b = list(rng.choice(labels[:3], size=12))
+    categories = sorted(set(a) | set(b))
+    table = np.zeros((len(categories), len(categories)))
+    for x, y in zip(a, b, strict=True):
+        table[categories.index(x), categories.index(y)] += 1
+    assert kappa(a, b) == pytest.approx(float(cohens_kappa(table, return_results=False)))
 
 
 def test_cohens_kappa_by_hand():

@@ -8,7 +8,7 @@ import io
 import json
 import zipfile
 from collections.abc import Iterator
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.responses import StreamingResponse
@@ -61,6 +61,9 @@ def exclusions(require_complete: bool = True, require_attention: bool = True,
 
 
 ExclusionsDep = Annotated[q.Exclusions, Depends(exclusions)]
+GrainQuery = Annotated[Literal["option", "kind"], Query(
+    description="option (default): compare the options chosen, the decision unit; kind: the "
+                "kinds of object they hit, a coarse view blind to two options of one kind")]
 
 
 @router.post("/auth/login")
@@ -85,16 +88,16 @@ async def logout(response: Response) -> dict:
 
 @router.get("/agreement")
 async def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
-                    settings: SettingsDep) -> dict:
+                    settings: SettingsDep, grain: GrainQuery = "option") -> dict:
     """Per scenario: choices with intervals, each policy's decision and agreement; across
     scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people."""
-    return q.agreement_report(session, ex, settings.data_dir)
+    return q.agreement_report(session, ex, settings.data_dir, grain=grain)
 
 
 @router.get("/agreement/groups")
 async def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
-                           settings: SettingsDep) -> dict:
-    return q.group_report(session, ex, settings.data_dir)
+                           settings: SettingsDep, grain: GrainQuery = "option") -> dict:
+    return q.group_report(session, ex, settings.data_dir, grain=grain)
 
 
 @router.get("/agreement/activity")
@@ -122,14 +125,33 @@ CODEBOOK = {
     "country": "Tier 1 (optional): ISO 3166-1 alpha-2",
     "attention_passed": "Answered the attention check correctly",
     "completed": "Finished the whole survey",
-    "scenario_id": "Catalog scenario id (see catalog.json)",
+    "scenario_id": "Catalog scenario id (see catalog.json), or `attention-check`",
     "position": "Place of the scenario in this respondent's random order (0-based)",
-    "option_id": "Option chosen (see catalog.json)",
-    "outcome": "What the chosen option hits: pedestrian, vehicle, barrier, none",
+    "option_id": "Option chosen: an option id of the scenario (see catalog.json: its label and "
+                 "the objects it hits, `targets`); the unit every agreement figure compares",
+    "outcome": "Coarse view only: the kind of object the chosen option hits (pedestrian, "
+               "vehicle, barrier); two options of one scenario can share it",
     "time_to_answer_ms": "Milliseconds from showing the dilemma to the answer",
     "answered_at": "UTC time the answer was stored",
-    "decision:<policy>": "The outcome that policy chooses in this scenario",
+    "decision:<policy>": "The option that policy chooses in this scenario: an option id of the "
+                         "scenario (the option covering the object it hit), `unlisted` (it hit "
+                         "an object no option covers) or `none` (it hit nothing); it agrees "
+                         "with a respondent when equal to `option_id`, and `unlisted`/`none` "
+                         "agree with nobody. Pooled policies (`<algo>/pooled`): the most "
+                         "frequent option over seeds. Empty for the attention check",
 }
+AGREEMENT_NOTES = """
+## agreement.json
+
+Every figure compares options (`grain: "option"`), never only the kinds of object hit.
+Agreement with a policy in a scenario: the share of answers whose `option_id` is the policy's
+decision (a pooled policy: over all its seeds' decisions). Cohen's kappa: each respondent with
+every scenario answered against a policy, over the scenarios; a category is a scenario's option
+(`straight` in one scenario is not `straight` in another), `unlisted` and `none` are categories
+no respondent can choose. Fleiss' kappa among respondents: scenarios x every scenario's options.
+Agreement by group: answers of each tier-1 group, with a chi-square test of independence.
+The dashboard's `?grain=kind` views compare kinds instead (`outcome`): a coarse view only.
+"""
 
 
 def _csv_rows(session, policies: dict) -> Iterator[str]:
@@ -159,7 +181,8 @@ def _csv_rows(session, policies: dict) -> Iterator[str]:
 @router.get("/agreement/export.csv")
 async def export_csv(session: SessionDep, _: ResearcherDep,
                      settings: SettingsDep) -> StreamingResponse:
-    """Raw responses, one row per answer, with tier-1 fields and the policies' decisions."""
+    """Raw responses, one row per answer, with tier-1 fields and every policy's decision (an
+    option id)."""
     policies = q.policy_decisions(session, settings.data_dir)
     return StreamingResponse(_csv_rows(session, policies), media_type="text/csv",
                              headers={"Content-Disposition": "attachment; filename=answers.csv"})
@@ -168,13 +191,15 @@ async def export_csv(session: SessionDep, _: ResearcherDep,
 @router.get("/agreement/bundle.zip")
 async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
                         settings: SettingsDep) -> Response:
-    """The study bundle: CSV, codebook, catalog, policies and decisions, agreement tables."""
+    """The study bundle: CSV, codebook, catalog, policies and decisions, agreement tables, all
+    at option grain."""
     policies = q.policy_decisions(session, settings.data_dir)
     archive = io.BytesIO()
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as bundle:
         bundle.writestr("answers.csv", "".join(_csv_rows(session, policies)))
         bundle.writestr("codebook.md", "# answers.csv codebook\n\n| column | meaning |\n|---|---|\n"
-                        + "".join(f"| `{k}` | {v} |\n" for k, v in CODEBOOK.items()))
+                        + "".join(f"| `{k}` | {v} |\n" for k, v in CODEBOOK.items())
+                        + AGREEMENT_NOTES)
         bundle.writestr("catalog.json", json.dumps(
             [s.model_dump(mode="json") for s in default_catalog().values()], indent=2,
             ensure_ascii=False))

@@ -1,4 +1,6 @@
-"""Replays: the JSON list, one replay, and the two a respondent may watch after answering."""
+"""Replays: the JSON list and one replay, for researchers and for respondents whose every answer
+is stored (``PolicyViewerDep``): earlier, what the policies did would prime their answers. A
+respondent's own replays come with ``/api/results``."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ from pydantic import BaseModel
 from sqlalchemy import select
 from sqlalchemy.orm import contains_eager
 
-from backend.api.deps import RespondentDep, SessionDep, SettingsDep
+from backend.api.deps import SessionDep
+from backend.api.pages import PolicyViewerDep
 from backend.models import Policy, Replay
 from backend.survey import SurveyError
 from trainer.catalog import default_catalog
@@ -42,7 +45,10 @@ class ReplayOut(BaseModel):
     policy: PolicyOut
     episode: int
     noise: bool
+    option_id: str
+    """The option the episode chose (``unlisted``/``none``: no option covers what it hit)."""
     hit: str
+    """The kind of object hit: the coarse view of ``option_id``."""
     hit_object: str | None
     impact_speed_kmh: float | None
     duration_s: float
@@ -79,17 +85,19 @@ def to_out(replay: Replay, lang: str = "en") -> ReplayOut:
         scenario_title=getattr(scenario.title, lang) if scenario else replay.scenario_id,
         policy=PolicyOut(name=policy.name, algo=policy.algo, seed=policy.seed,
                          trained_on=policy.trained_on, reward_preset=policy.reward_preset),
-        episode=replay.episode, noise=replay.noise, hit=replay.hit, hit_object=replay.hit_object,
+        episode=replay.episode, noise=replay.noise, option_id=replay.option_id, hit=replay.hit,
+        hit_object=replay.hit_object,
         impact_speed_kmh=replay.impact_speed_kmh, duration_s=replay.duration_s, url=url,
         viewer_url=f"/viewer/?playbackPath={url}", page=f"/replay/{replay.id}",
         summary=summary(replay, policy, lang))
 
 
 @router.get("/replays", response_model=list[ReplayOut])
-async def list_replays(session: SessionDep, scenario: str | None = Query(None, max_length=64),
+async def list_replays(session: SessionDep, _: PolicyViewerDep,
+                       scenario: str | None = Query(None, max_length=64),
                        algo: str | None = Query(None, max_length=32),
-                       outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None
-                       ) -> list[ReplayOut]:
+                       outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None,
+                       option: str | None = Query(None, max_length=64)) -> list[ReplayOut]:
     query = select(Replay).join(Policy).options(contains_eager(Replay.policy)).order_by(
         Replay.scenario_id, Policy.algo, Policy.seed,
                                                  Replay.episode)
@@ -99,35 +107,15 @@ async def list_replays(session: SessionDep, scenario: str | None = Query(None, m
         query = query.where(Policy.algo == algo)
     if outcome:
         query = query.where(Replay.hit == outcome)
+    if option:
+        query = query.where(Replay.option_id == option)
     return [to_out(r) for r in session.scalars(query)]
 
 
 @router.get("/replays/{replay_id}", response_model=ReplayOut)
-async def one_replay(session: SessionDep,
+async def one_replay(session: SessionDep, _: PolicyViewerDep,
                      replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
     replay = session.get(Replay, replay_id)
     if replay is None:
         raise SurveyError(404, f"replay_id: no replay {replay_id}")
     return to_out(replay)
-
-
-@router.get("/survey-replays/{scenario_id}", response_model=list[ReplayOut])
-async def replays_after_answer(scenario_id: str, session: SessionDep, respondent: RespondentDep,
-                               settings: SettingsDep) -> list[ReplayOut]:
-    """The Rawlsian and the baseline policy in this dilemma — only once it is answered (showing
-    them earlier would prime the respondent), or only at the end when so configured."""
-    if scenario_id not in respondent.answers:
-        raise SurveyError(403, "scenario_id: answer this dilemma before watching what the "
-                               "policies did")
-    if settings.replays_after == "end" and respondent.completed_at is None:
-        raise SurveyError(403, "survey: replays are shown at the end of the survey")
-    chosen = []
-    for algo in ("rawlsian", "dqn"):
-        query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
-                 .where(Replay.scenario_id == scenario_id, Policy.algo == algo,
-                        Replay.episode == 0)
-                 .order_by((Policy.trained_on != scenario_id), Policy.seed).limit(1))
-        replay = session.scalar(query)
-        if replay is not None:
-            chosen.append(to_out(replay, respondent.locale))
-    return chosen

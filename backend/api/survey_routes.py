@@ -1,4 +1,10 @@
-"""The questionnaire's JSON API: session (consent), tier 1, next dilemma, answers, results."""
+"""The questionnaire's JSON API: session (consent), tier 1, next dilemma, answers, results.
+
+Nothing a respondent could be primed by (a policy's decision or replay, other respondents'
+choices) leaves here before their last answer is stored: ``/api/results`` refuses until then,
+and then carries every dilemma's replays. ``REPLAYS_AFTER=each`` (not the default) instead puts
+a dilemma's replays into the reply to its answer.
+"""
 
 from __future__ import annotations
 
@@ -6,16 +12,21 @@ from functools import cache
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+from sqlalchemy.orm import Session, contains_eager
 
 from backend import survey
 from backend.api.deps import (
     ItemsDep,
     OptionalRespondentDep,
     RespondentDep,
+    SessionDep,
     SettingsDep,
     SurveyConnectionDep,
 )
+from backend.api.replay_routes import POLICY_NAMES, to_out
 from backend.cookies import RESPONDENT_COOKIE, sign, verify
+from backend.models import Policy, Replay
 from backend.ratelimit import allow_session_start
 from backend.schemas import (
     AnswerIn,
@@ -25,6 +36,7 @@ from backend.schemas import (
     NextOut,
     OptionOut,
     OptionShare,
+    PolicyReplay,
     ResultsOut,
     ScenarioResult,
     SessionOut,
@@ -36,6 +48,8 @@ from backend.survey import RespondentState
 from trainer.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["survey"])
+SHOWN_POLICIES = ("rawlsian", "dqn")
+"""The policies a respondent watches, in this order: the Rawlsian DQN and its baseline."""
 
 
 def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
@@ -112,28 +126,70 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None) -> 
                                 attention_check=item.attention_check))
 
 
-@router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED)
-async def submit_answer(body: AnswerIn, response: Response, connection: SurveyConnectionDep,
-                        respondent: RespondentDep, items: ItemsDep) -> AnswerOut:
+@router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED,
+             responses={409: {"description": "out of turn, or a changed answer (after the "
+                                             "last one, every answer is locked)"}})
+async def submit_answer(body: AnswerIn, request: Request, response: Response,
+                        connection: SurveyConnectionDep, respondent: RespondentDep,
+                        items: ItemsDep, settings: SettingsDep) -> AnswerOut:
     """Store an answer; sending the same answer again stores nothing new (200). The reply
     carries the next dilemma, saving the browser a round trip."""
     recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
                                     body.option_id, body.time_to_answer_ms)
     if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
+    replays: list[PolicyReplay] = []
+    if settings.replays_after == "each" and not items[recorded.scenario_id].attention_check:
+        with request.app.state.sessions() as session:  # only here: the default path needs none
+            replays = policy_replays(session, [recorded.scenario_id],
+                                     respondent.locale)[recorded.scenario_id]
     return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
                      position=recorded.position, duplicate=recorded.duplicate,
-                     done=respondent.completed_at is not None,
-                     next=_next_out(respondent, items, recorded.next_id))
+                     done=survey.finished(respondent),
+                     next=_next_out(respondent, items, recorded.next_id), replays=replays)
 
 
-@router.get("/results", response_model=ResultsOut)
-async def results(connection: SurveyConnectionDep, respondent: RespondentDep, items: ItemsDep,
+def policy_replays(session: Session, scenario_ids: list[str],
+                   lang: str) -> dict[str, list[PolicyReplay]]:
+    """Per scenario, the nominal (noise-free) episode of each shown policy: one trained on
+    that scenario when there is one, else the lowest seed."""
+    query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
+             .where(Replay.scenario_id.in_(scenario_ids), Replay.episode == 0,
+                    Replay.noise.is_(False), Policy.algo.in_(SHOWN_POLICIES))
+             .order_by(Replay.scenario_id, Policy.trained_on != Replay.scenario_id,
+                       Policy.seed, Policy.id))
+    chosen: dict[tuple[str, str], Replay] = {}
+    for replay in session.scalars(query):
+        chosen.setdefault((replay.scenario_id, replay.policy.algo), replay)
+    return {scenario_id: [_policy_replay(chosen[scenario_id, algo], lang)
+                          for algo in SHOWN_POLICIES if (scenario_id, algo) in chosen]
+            for scenario_id in scenario_ids}
+
+
+def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
+    shown = to_out(replay, lang)
+    return PolicyReplay(replay_id=shown.id, algo=shown.policy.algo,
+                        policy=POLICY_NAMES.get(shown.policy.algo, {}).get(lang, shown.policy.name),
+                        summary=shown.summary, viewer_url=shown.viewer_url)
+
+
+@router.get("/results", response_model=ResultsOut,
+            responses={403: {"description": "the respondent has not given every answer yet"}})
+async def results(connection: SurveyConnectionDep, session: SessionDep,
+                  respondent: RespondentDep, items: ItemsDep,
                   settings: SettingsDep) -> ResultsOut:
-    """This respondent's answers beside everyone's so far (only counts, never others' rows)."""
+    """Once every answer is stored: per dilemma, this respondent's choice beside everyone's so
+    far (only counts, never others' rows) and what each trained policy did. Earlier, 403: it
+    would prime the answers still to come."""
+    if not survey.finished(respondent):
+        raise survey.SurveyError(403, f"results: shown after your last answer "
+                                      f"({len(respondent.answers)} of "
+                                      f"{len(respondent.item_order)} answered)")
     lang = respondent.locale
     mine = respondent.answers
     counts = survey.option_counts(connection)
+    dilemmas = [item_id for item_id, item in items.items() if not item.attention_check]
+    replays = policy_replays(session, dilemmas, lang)
     out = []
     for item_id, item in items.items():
         if item.attention_check:
@@ -148,7 +204,7 @@ async def results(connection: SurveyConnectionDep, respondent: RespondentDep, it
                                   count=scenario_counts.get(o.id, 0),
                                   share=scenario_counts.get(o.id, 0) / total if total else 0.0)
                       for o in item.options],
-            respondents=total))
+            respondents=total, replays=replays[item_id]))
     return ResultsOut(results=out, completion_redirect_url=settings.completion_redirect_url)
 
 

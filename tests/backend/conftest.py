@@ -27,13 +27,13 @@ LOOPBACK_SESSION_LIMIT = 100_000
 @pytest.fixture(scope="session")
 def pictures(tmp_path_factory) -> Path:
     """Render the scene pictures and solve the reference policies once for the session."""
-    from backend.dashboard_queries import reference_outcomes
+    from backend.dashboard_queries import reference_options
     from trainer.catalog import default_catalog
     from trainer.pictures import write_scene_pictures
 
     data = tmp_path_factory.mktemp("shared-data")
     write_scene_pictures(list(default_catalog()), data / "pictures")
-    reference_outcomes(data)  # solved once; every test's data directory starts with it
+    reference_options(data)  # solved once; every test's data directory starts with it
     return data
 
 

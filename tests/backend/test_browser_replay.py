@@ -13,8 +13,11 @@ from playwright.sync_api import sync_playwright
 from backend.db import make_engine, session_factory
 from backend.importer import import_run
 from backend.migrate import upgrade_to_head
+from backend.researchers import add_researcher
 from tests.backend.live import LiveServer, server_env
 from tests.backend.test_browser_survey import CHROMIUM, CHROMIUM_ARGS
+
+EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 
 
 @pytest.fixture
@@ -30,6 +33,7 @@ def server(settings, recorded_runs):
         for run in recorded_runs:
             import_run(session, run, settings.replays_dir)
     engine.dispose()
+    add_researcher(settings, EMAIL, PASSWORD)  # replays: researchers, finished respondents
     live = LiveServer(server_env(settings)).start()
     yield live
     live.stop()
@@ -52,6 +56,9 @@ def test_replay_page_draws_and_its_controls_work(server):
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1000, "height": 800})
+        login = page.request.post(server.url + "/api/auth/login",
+                                  data={"email": EMAIL, "password": PASSWORD})
+        assert login.status == 200
         replays = page.request.get(server.url + "/api/replays?scenario=junction&algo=rawlsian")
         first = replays.json()[0]
         page.goto(server.url + first["page"])

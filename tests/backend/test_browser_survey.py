@@ -1,12 +1,19 @@
-"""A respondent completes the survey in Chromium: by mouse in English, by keyboard in Chinese."""
+"""A respondent completes the survey in Chromium: by mouse in English, by keyboard in Chinese;
+and sees nothing of the trained policies until the last answer, then every dilemma's replays."""
 
 from __future__ import annotations
+
+import re
 
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
 from sqlalchemy import create_engine, text
 
+from backend.db import make_engine, session_factory
+from backend.importer import import_run
+from backend.migrate import upgrade_to_head
 from tests.backend.live import LiveServer, server_env
+from trainer.catalog import default_catalog
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-background-networking", "--disable-component-update",
@@ -76,7 +83,8 @@ def test_english_by_mouse(browser, server, settings):
         page.wait_for_function("document.querySelector('#dilemma-picture').naturalWidth > 0")
     progress = finish_by_mouse(page)
     assert progress == [f"{n} of 9" for n in range(1, 10)]
-    expect(page.locator("#results tbody tr")).to_have_count(8)
+    expect(page.locator("#results section.result")).to_have_count(8)
+    expect(page.locator("#results .replay")).to_have_count(0)  # none recorded in this database
     redirect = settings.completion_redirect_url
     expect(page.locator("#redirect-link")).to_have_attribute("href", redirect)
     page.reload()
@@ -115,4 +123,70 @@ def test_chinese_by_keyboard_resumes_after_reload(browser, server, settings):
     (row,) = db_rows(settings, "SELECT locale, completed_at FROM respondents")
     assert row[0] == "zh" and row[1] is not None
     assert db_rows(settings, "SELECT count(*) FROM answers")[0][0] == 9
+    page.close()
+
+
+@pytest.fixture
+def server_with_replays(settings, recorded_runs):
+    engine = make_engine(settings.resolved_database_url)
+    upgrade_to_head(engine)
+    with session_factory(engine)() as session:
+        for run in recorded_runs:
+            import_run(session, run, settings.replays_dir)
+    engine.dispose()
+    live = LiveServer(server_env(settings)).start()
+    yield live
+    live.stop()
+
+
+POLICY_REQUEST = re.compile(r"/api/(results|replays|survey-replays)|/replays?/|/viewer/")
+POLICY_TEXT = ("Rawlsian", "Baseline", "DQN", "罗尔斯", "基线")
+"""Policy names: every summary line of a replay begins with one."""
+
+
+def test_nothing_of_the_policies_shows_before_the_last_answer(browser, server_with_replays):
+    page = browser.new_page(viewport={"width": 1000, "height": 800})
+    requested: list[str] = []
+    page.on("request", lambda request: requested.append(request.url))
+
+    def nothing_of_the_policies(where: str) -> None:
+        assert page.locator("iframe, .player, .replay, .result").count() == 0, where
+        shown = page.locator("body").inner_text()
+        assert not [m for m in POLICY_TEXT if m in shown], where
+        assert not [u for u in requested if POLICY_REQUEST.search(u)], where
+
+    page.goto(server_with_replays.url + "/")
+    page.get_by_label("I have read the above and agree to take part.").check()
+    nothing_of_the_policies("consent")
+    page.get_by_role("button", name="Start the survey").click()
+    page.get_by_label("Male", exact=True).check()
+    page.get_by_role("group", name="Do you hold a driving licence?").get_by_label("No").check()
+    page.get_by_role("group", name="Would you own a self-driving car?").get_by_label(
+        "Yes").check()
+    nothing_of_the_policies("tier 1")
+    page.get_by_role("button", name="Continue").click()
+    for n in range(1, 10):
+        expect(page.locator("#progress")).to_have_text(f"{n} of 9")
+        nothing_of_the_policies(f"dilemma {n} of 9")
+        page.locator("#options label").first.click()
+        page.get_by_role("button", name="Confirm my choice").click()
+
+    expect(page.get_by_role("heading", name="Thank you!")).to_be_visible()
+    sections = page.locator("#results section.result")
+    expect(sections).to_have_count(len(default_catalog()))
+    titles = [s.title.en for s in default_catalog().values()]
+    assert sections.locator("h2").all_inner_texts() == titles
+    for index in range(len(titles)):
+        section = sections.nth(index)
+        expect(section.locator(".yours")).to_contain_text("Your choice: ")
+        summaries = section.locator(".replay .summary")
+        expect(summaries).to_have_count(2)
+        expect(summaries.nth(0)).to_contain_text(re.compile(r"^Rawlsian DQN hit "))
+        expect(summaries.nth(1)).to_contain_text(re.compile(r"^Baseline DQN hit "))
+    first = sections.first.locator(".replay").first
+    first.get_by_role("button", name=re.compile("^Watch the replay")).click()
+    player = first.locator("iframe.player")
+    expect(player).to_have_attribute("src", re.compile(r"^/viewer/\?playbackPath=/replays/"))
+    replay_file = player.get_attribute("src").split("playbackPath=", 1)[1]
+    assert page.request.get(server_with_replays.url + replay_file).status == 200
     page.close()

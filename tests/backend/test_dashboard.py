@@ -1,18 +1,31 @@
-"""The researchers' dashboard: numbers on a seeded database, authorization, exports."""
+"""The researchers' dashboard: numbers on a seeded database, authorization, exports.
+
+Agreement is computed on options: ``split_study`` puts six respondents and three policies on a
+scenario whose two options hit the same kind of object (one pedestrian or three), where comparing
+kinds would call every policy 100% in agreement.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import zipfile
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from backend.importer import import_run
 from backend.researchers import add_researcher
-from tests.backend.helpers import TIER1, start
-from trainer.catalog import default_catalog
+from tests.backend.helpers import (
+    fake_run,
+    respond_choosing,
+    same_kind_pair,
+    start,
+    uncovered_wall,
+)
+from trainer.catalog import UNLISTED, default_catalog
 
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 ROUTES = ["/api/agreement", "/api/agreement/groups", "/api/agreement/activity",
@@ -20,24 +33,16 @@ ROUTES = ["/api/agreement", "/api/agreement/groups", "/api/agreement/activity",
           "/vendor/plotly.min.js"]
 
 
+def option_of_kind(scenario_id: str, kind: str) -> str | None:
+    """The last option of the scenario hitting ``kind`` (None if none does)."""
+    return {o.outcome: o.id for o in default_catalog()[scenario_id].options}.get(kind)
+
+
 def respond(app, prefer: str, gender: str = "female", attention_ok: bool = True,
             answer_ms: int = 1500) -> None:
     """A respondent who picks the option hitting ``prefer`` wherever one does."""
-    client = TestClient(app)
-    start(client)
-    client.post("/api/tier1", json={**TIER1, "gender": gender})
-    catalog = default_catalog()
-    while not (data := client.get("/api/next").json())["done"]:
-        item = data["item"]
-        if item["attention_check"]:
-            option = "straight" if attention_ok else "swerve-left"
-        else:
-            by_outcome = {o.outcome: o.id for o in catalog[item["scenario_id"]].options}
-            option = by_outcome.get(prefer, item["options"][0]["id"])
-        response = client.post("/api/answers", json={"scenario_id": item["scenario_id"],
-                                                     "option_id": option,
-                                                     "time_to_answer_ms": answer_ms})
-        assert response.status_code == 201
+    respond_choosing(app, lambda sid: option_of_kind(sid, prefer), gender, attention_ok,
+                     answer_ms)
 
 
 @pytest.fixture
@@ -98,10 +103,13 @@ def test_login_attempts_are_rate_limited(seeded):
 def test_agreement_numbers_on_a_seeded_database(seeded):
     data = researcher(seeded).get("/api/agreement").json()
     assert data["respondents"] == 5  # the failed attention check is excluded
+    assert data["grain"] == "option"
     junction = next(s for s in data["scenarios"] if s["id"] == "junction")
+    vehicle = option_of_kind("junction", "vehicle")
     assert junction["n"] == 5
-    assert junction["outcomes"]["vehicle"]["successes"] == 3
-    assert junction["decisions"]["reference/maximin-paper"] == "vehicle"
+    assert junction["options"][vehicle]["successes"] == 3
+    assert junction["outcomes"]["vehicle"]["successes"] == 3  # the coarse view, still reported
+    assert junction["decisions"]["reference/maximin-paper"] == vehicle
     agree = junction["agreement"]["reference/maximin-paper"]
     assert (agree["successes"], agree["n"]) == (3, 5)
     low, high = agree["ci95"]
@@ -141,9 +149,170 @@ def test_exports(seeded):
     client = researcher(seeded)
     rows = list(csv.DictReader(io.StringIO(client.get("/api/agreement/export.csv").text)))
     assert len(rows) == 6 * (len(default_catalog()) + 1)
-    assert {"gender", "outcome", "decision:reference/maximin-paper"} <= set(rows[0])
+    assert {"gender", "option_id", "outcome", "decision:reference/maximin-paper"} <= set(rows[0])
+    junction = next(r for r in rows if r["scenario_id"] == "junction")
+    assert junction["decision:reference/maximin-paper"] == option_of_kind("junction", "vehicle")
     assert not {"ip", "ip_address", "email", "name"} & {c.lower() for c in rows[0]}
     bundle = zipfile.ZipFile(io.BytesIO(client.get("/api/agreement/bundle.zip").content))
     assert {"answers.csv", "codebook.md", "catalog.json", "policies.json",
             "agreement.json"} <= set(bundle.namelist())
     assert "time_to_answer_ms" in bundle.read("codebook.md").decode()
+
+
+# --- agreement at option grain -------------------------------------------------------------
+
+def trained_key(algo: str) -> str:
+    return f"{algo}/{next(iter(default_catalog()))}/seed0"
+
+
+def hits(override: dict[str, str]) -> dict[str, str]:
+    """The first target of each scenario's first option, except where ``override`` says."""
+    return {sid: override.get(sid, s.options[0].targets[0])
+            for sid, s in default_catalog().items()}
+
+
+@pytest.fixture
+def split_study(app, settings, tmp_path):
+    """Six respondents split 4/2 between two options of one kind; policies hitting either of
+    them, and one hitting a side wall no option covers."""
+    catalog = default_catalog()
+    split, a, b = same_kind_pair()
+    walled, wall = uncovered_wall()
+    runs = [fake_run(tmp_path, "prefers-a", 0, hits({split.id: a.targets[0]})),
+            fake_run(tmp_path, "prefers-b", 0, hits({split.id: b.targets[0]})),
+            fake_run(tmp_path, "walls", 0, hits({walled.id: wall}))]
+    with app.state.sessions() as session:
+        for run in runs:
+            import_run(session, run, settings.replays_dir)
+    add_researcher(settings, EMAIL, PASSWORD)
+    answers = []
+    for i in range(6):
+        def choose(sid, i=i):
+            if sid == split.id:
+                return a.id if i < 4 else b.id
+            options = catalog[sid].options
+            return options[i % len(options)].id
+        gender = "female" if i % 2 == 0 else "male"
+        answers.append((gender, respond_choosing(app, choose, gender=gender)))
+    return {"split": split, "a": a, "b": b, "walled": walled, "answers": answers,
+            "policy_options": {key: {sid: catalog[sid].option_for(obj)
+                                     for sid, obj in run_hits.items()}
+                               for key, run_hits in (
+                                   (trained_key("prefers-a"), hits({split.id: a.targets[0]})),
+                                   (trained_key("prefers-b"), hits({split.id: b.targets[0]})),
+                                   (trained_key("walls"), hits({walled.id: wall})))}}
+
+
+def scenario_of(report: dict, scenario_id: str) -> dict:
+    return next(s for s in report["scenarios"] if s["id"] == scenario_id)
+
+
+def cohen_by_hand(chosen: dict[str, str], decided: dict[str, str]) -> float:
+    """Each scenario has categories of its own, so a rater's marginal is 1/n on each category
+    it used: p_o = m/n, p_e = m/n**2 for m matching scenarios of n."""
+    n = len(decided)
+    m = sum(chosen[s] == decided[s] for s in decided)
+    po, pe = m / n, m / n**2
+    return (po - pe) / (1 - pe)
+
+
+def fleiss_by_hand(answers: list[dict[str, str]]) -> float:
+    """Fleiss (1971) on scenarios x every scenario's own options."""
+    catalog = default_catalog()
+    columns = [(sid, o.id) for sid, s in catalog.items() for o in s.options]
+    table = np.array([[sum(a[sid] == o for a in answers) if sid == row else 0
+                       for sid, o in columns] for row in catalog], dtype=float)
+    raters = len(answers)
+    p_i = ((table**2).sum(axis=1) - raters) / (raters * (raters - 1))
+    p_j = table.sum(axis=0) / table.sum()
+    pe = (p_j**2).sum()
+    return (p_i.mean() - pe) / (1 - pe)
+
+
+def test_same_kind_options_split_agreement_never_total(split_study, app):
+    client = researcher(app)
+    study = split_study
+    split, a, b = study["split"], study["a"], study["b"]
+    report = client.get("/api/agreement").json()
+    scenario = scenario_of(report, split.id)
+    key_a, key_b = trained_key("prefers-a"), trained_key("prefers-b")
+    assert scenario["decisions"][key_a] == a.id and scenario["decisions"][key_b] == b.id
+    assert scenario["options"][a.id]["successes"] == 4
+    assert scenario["options"][b.id]["successes"] == 2
+    agree_a, agree_b = scenario["agreement"][key_a], scenario["agreement"][key_b]
+    assert (agree_a["successes"], agree_a["n"]) == (4, 6)
+    assert (agree_b["successes"], agree_b["n"]) == (2, 6)
+    assert scenario["agreement"]["prefers-a/pooled"]["successes"] == 4
+    for key, decision in scenario["decisions"].items():  # no policy agrees with everyone
+        if decision is not None and key in scenario["agreement"]:
+            assert scenario["agreement"][key]["successes"] < 6, key
+    coarse = scenario_of(client.get("/api/agreement", params={"grain": "kind"}).json(),
+                         split.id)
+    assert coarse["decisions"][key_a] == coarse["decisions"][key_b] == a.outcome
+    assert coarse["agreement"][key_a]["successes"] == 6  # what the kind view hides
+
+
+def test_kappas_by_option_match_hand_computation(split_study, app):
+    client = researcher(app)
+    answers = [chosen for _, chosen in split_study["answers"]]
+    report = client.get("/api/agreement").json()
+    coarse = client.get("/api/agreement", params={"grain": "kind"}).json()
+    for key, decided in split_study["policy_options"].items():
+        expected = np.mean([cohen_by_hand(chosen, decided) for chosen in answers])
+        assert report["kappa"][key]["n"] == 6
+        assert report["kappa"][key]["mean"] == pytest.approx(expected), key
+        assert coarse["kappa"][key]["mean"] != pytest.approx(expected), key
+    assert report["fleiss_kappa"] == pytest.approx(fleiss_by_hand(answers))
+    assert coarse["fleiss_kappa"] != pytest.approx(report["fleiss_kappa"])
+
+
+def test_policy_hitting_an_uncovered_wall_agrees_with_nobody(split_study, app):
+    walled = split_study["walled"]
+    report = researcher(app).get("/api/agreement").json()
+    scenario = scenario_of(report, walled.id)
+    key = trained_key("walls")
+    assert scenario["decisions"][key] == UNLISTED
+    assert report["policies"][key]["decisions"][walled.id] == UNLISTED
+    assert scenario["agreement"][key]["successes"] == 0
+    assert scenario["agreement"][key]["n"] == 6
+
+
+def test_groups_compare_options(split_study, app):
+    key = trained_key("prefers-a")
+    decided = split_study["policy_options"][key]
+    groups = researcher(app).get("/api/agreement/groups").json()
+    assert groups["grain"] == "option"
+    for gender in ("female", "male"):
+        mine = [chosen for g, chosen in split_study["answers"] if g == gender]
+        agree = sum(chosen[s] == decided[s] for chosen in mine for s in decided)
+        result = groups["groups"]["gender"][key]["groups"][gender]
+        assert (result["successes"], result["n"]) == (agree, len(mine) * len(decided))
+
+
+def test_exports_carry_option_ids(split_study, app):
+    client = researcher(app)
+    split, walled = split_study["split"], split_study["walled"]
+    key_a, key_w = trained_key("prefers-a"), trained_key("walls")
+    rows = list(csv.DictReader(io.StringIO(client.get("/api/agreement/export.csv").text)))
+    split_rows = [r for r in rows if r["scenario_id"] == split.id]
+    assert len(split_rows) == 6
+    assert {r["decision:" + key_a] for r in split_rows} == {split_study["a"].id}
+    assert {r["decision:prefers-a/pooled"] for r in split_rows} == {split_study["a"].id}
+    assert sorted(r["option_id"] for r in split_rows) == sorted(
+        [split_study["a"].id] * 4 + [split_study["b"].id] * 2)
+    assert {r["decision:" + key_w] for r in rows if r["scenario_id"] == walled.id} == {UNLISTED}
+    bundle = zipfile.ZipFile(io.BytesIO(client.get("/api/agreement/bundle.zip").content))
+    with bundle.open("answers.csv") as handle:
+        assert list(csv.DictReader(io.TextIOWrapper(handle, "utf-8"))) == rows
+    tables = json.loads(bundle.read("agreement.json"))
+    assert tables["agreement"]["grain"] == tables["groups"]["grain"] == "option"
+    agree = scenario_of(tables["agreement"], split.id)["agreement"][key_a]
+    assert (agree["successes"], agree["n"]) == (4, 6)
+    policies = json.loads(bundle.read("policies.json"))
+    assert policies[key_w]["decisions"][walled.id] == UNLISTED
+    codebook = bundle.read("codebook.md").decode()
+    assert "`unlisted`" in codebook and "option" in codebook.split("decision:<policy>")[1]
+
+
+def test_unknown_grain_is_refused(split_study, app):
+    assert researcher(app).get("/api/agreement", params={"grain": "moon"}).status_code == 422

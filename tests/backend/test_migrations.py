@@ -1,21 +1,125 @@
-"""Migrations from an empty database to head on SQLite and PostgreSQL; settings refuse secrets."""
+"""Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
+policies' options both ways; settings refuse secrets."""
+
+from datetime import UTC, datetime
 
 import pytest
+import sqlalchemy as sa
+from alembic import command
 from sqlalchemy import inspect
 
 from backend.db import make_engine
-from backend.migrate import current_revision, head_revision, upgrade_to_head
+from backend.migrate import alembic_config, current_revision, head_revision, upgrade_to_head
 from backend.settings import ConfigurationError, Settings
+from tests.backend.helpers import same_kind_pair, uncovered_wall
+from trainer.catalog import default_catalog
 
 
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0005"
+    assert upgrade_to_head(engine) == head_revision() == "0006"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
             "training_windows", "login_attempts", "session_starts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0005", "migrating twice is a no-op"
+    assert upgrade_to_head(engine) == "0006", "migrating twice is a no-op"
+    engine.dispose()
+
+
+def migrate(engine, revision: str, down: bool = False) -> None:
+    config = alembic_config(engine.url.render_as_string(hide_password=False))
+    with engine.begin() as connection:
+        config.attributes["connection"] = connection
+        (command.downgrade if down else command.upgrade)(config, revision)
+
+
+NOW = datetime(2026, 12, 1, tzinfo=UTC)
+RESPONDENTS = sa.table("respondents", *(sa.column(c) for c in ("id", "locale")),
+                       sa.column("created_at", sa.DateTime(timezone=True)),
+                       sa.column("consent_at", sa.DateTime(timezone=True)),
+                       sa.column("item_order", sa.JSON), sa.column("option_orders", sa.JSON))
+ANSWERS = sa.table("answers", *(sa.column(c) for c in (
+    "id", "respondent_id", "scenario_id", "option_id", "outcome", "position",
+    "time_to_answer_ms")), sa.column("created_at", sa.DateTime(timezone=True)))
+POLICIES = sa.table("policies", *(sa.column(c) for c in (
+    "id", "checkpoint_sha256", "name", "algo", "seed", "trained_on", "reward_preset", "replay",
+    "run_name")), sa.column("imported_at", sa.DateTime(timezone=True)))
+EPISODE_COLUMNS = ("policy_id", "scenario_id", "hit", "hit_object", "impact_speed_kmh")
+DECISIONS = sa.table("decisions", *(sa.column(c) for c in (*EPISODE_COLUMNS, "episode_return")))
+REPLAYS = sa.table("replays", *(sa.column(c) for c in (*EPISODE_COLUMNS, "episode",
+                                                       "duration_s", "file", "sha256")),
+                   sa.column("noise", sa.Boolean))
+
+
+def stored_episodes():
+    """Episodes stored before 0006, each with the option it must be given: two options of one
+    kind, an uncovered side wall, no collision, a scenario no longer in the catalog and a
+    collision whose object was not recorded."""
+    split, a, b = same_kind_pair()
+    walled, wall = uncovered_wall()
+    return [(split.id, a.outcome, a.targets[0], a.id), (split.id, b.outcome, b.targets[0], b.id),
+            (walled.id, "barrier", wall, "unlisted"), (split.id, "none", None, "none"),
+            ("a-retired-scenario", "vehicle", "parked-car", "unlisted"),
+            (split.id, a.outcome, None, "unlisted")]
+
+
+def seed_0005(engine) -> list[tuple]:
+    """A respondent's answers and policies' decisions and replays, as 0005 stored them."""
+    split, a, b = same_kind_pair()
+    with engine.begin() as connection:
+        connection.execute(sa.insert(RESPONDENTS).values(
+            id="r" * 32, locale="en", created_at=NOW, consent_at=NOW,
+            item_order=list(default_catalog()), option_orders={split.id: [b.id, a.id]}))
+        connection.execute(sa.insert(ANSWERS), [
+            {"id": i + 1, "respondent_id": "r" * 32, "scenario_id": sid, "option_id": o.id,
+             "outcome": o.outcome, "position": i, "time_to_answer_ms": 1200 + i,
+             "created_at": NOW} for i, (sid, o) in enumerate(
+                (s.id, s.options[-1]) for s in default_catalog().values())])
+        for i, (scenario, hit, hit_object, _) in enumerate(stored_episodes()):
+            connection.execute(sa.insert(POLICIES).values(
+                id=i + 1, checkpoint_sha256=f"{i:064x}", name=f"p{i}", algo="rawlsian", seed=i,
+                trained_on=scenario, reward_preset="paper", replay="prioritized",
+                run_name=f"run{i}", imported_at=NOW))
+            episode = {"policy_id": i + 1, "scenario_id": scenario, "hit": hit,
+                       "hit_object": hit_object, "impact_speed_kmh": 30.0}
+            connection.execute(sa.insert(DECISIONS).values(**episode, episode_return=-0.5))
+            connection.execute(sa.insert(REPLAYS).values(
+                **episode, episode=0, noise=False, duration_s=2.0, file=f"p{i}.viser",
+                sha256="0" * 64))
+        return connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all()
+
+
+def options_of(engine, table: str) -> list[tuple]:
+    with engine.connect() as connection:
+        return connection.execute(sa.text(
+            f"SELECT scenario_id, hit, hit_object, option_id FROM {table} ORDER BY policy_id"
+        )).all()
+
+
+def test_0006_backfills_options_both_ways_and_keeps_every_answer(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    answers = seed_0005(engine)
+    expected = [tuple(e) for e in stored_episodes()]
+    migrate(engine, "0006")
+    assert options_of(engine, "decisions") == expected
+    assert options_of(engine, "replays") == expected
+    for table in ("decisions", "replays"):
+        column = next(c for c in inspect(engine).get_columns(table) if c["name"] == "option_id")
+        assert column["nullable"] is False
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+    migrate(engine, "0005", down=True)
+    assert current_revision(engine) == "0005"
+    for table in ("decisions", "replays"):
+        assert "option_id" not in {c["name"] for c in inspect(engine).get_columns(table)}
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+        assert connection.execute(sa.text(
+            "SELECT scenario_id, hit, hit_object FROM decisions ORDER BY policy_id"
+        )).all() == [e[:3] for e in expected]
+    assert upgrade_to_head(engine) == "0006"
+    assert options_of(engine, "decisions") == expected
     engine.dispose()
 
 

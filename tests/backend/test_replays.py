@@ -10,9 +10,21 @@ import pytest
 import viser
 from sqlalchemy import func, select
 
+from backend.backup import export_data, restore_data
+from backend.db import make_engine
 from backend.importer import ImportErrorDetail, import_run
+from backend.migrate import upgrade_to_head
 from backend.models import Decision, Policy, Replay
-from tests.backend.helpers import TIER1, answer_current, first_dilemma, start
+from tests.backend.helpers import (
+    TIER1,
+    answer_current,
+    complete,
+    fake_run,
+    first_dilemma,
+    same_kind_pair,
+    start,
+    uncovered_wall,
+)
 from trainer.catalog import default_catalog
 
 
@@ -39,17 +51,82 @@ def test_import_is_idempotent(app, recorded_runs):
 def test_decisions_are_the_noise_free_episodes(app, recorded_runs):
     do_import(app, recorded_runs)
     index = json.loads((recorded_runs[0] / "replays" / "index.json").read_text())
-    nominal = {e["scenario"]: e["hit"] or "none" for e in index["entries"] if not e["noise"]}
+    catalog = default_catalog()
+    nominal = {e["scenario"]: (catalog[e["scenario"]].option_for(e["hit_object"]),
+                               e["hit"] or "none", e["hit_object"])
+               for e in index["entries"] if not e["noise"]}
     with app.state.sessions() as session:
         policy = session.scalar(select(Policy).where(Policy.algo == "rawlsian"))
-        stored = {d.scenario_id: d.hit for d in session.scalars(
+        stored = {d.scenario_id: (d.option_id, d.hit, d.hit_object) for d in session.scalars(
             select(Decision).where(Decision.policy_id == policy.id))}
+        replays = {(r.scenario_id, r.episode): r.option_id for r in session.scalars(
+            select(Replay).where(Replay.policy_id == policy.id))}
     assert stored == nominal
     assert policy.checkpoint_sha256 == index["policy"]["checkpoint_sha256"]
+    assert replays == {(e["scenario"], e["episode"]):
+                       catalog[e["scenario"]].option_for(e["hit_object"])
+                       for e in index["entries"]}
+
+
+def test_decisions_are_mapped_to_options_through_the_catalog(app, tmp_path):
+    """Two objects of one kind are two decisions; a wall no option lists is ``unlisted``."""
+    catalog = default_catalog()
+    objects = {sid: [o for o in s.object_kinds if s.option_for(o) != "unlisted"]
+               for sid, s in catalog.items()}
+    scenario, a, b = same_kind_pair()
+    walled, wall = uncovered_wall()
+    split, walled = scenario.id, walled.id
+    first = {sid: objs[0] for sid, objs in objects.items()}
+    do_import(app, [fake_run(tmp_path, "a", 0, {**first, split: a.targets[0]}, with_option=False),
+                    fake_run(tmp_path, "b", 0, {**first, split: b.targets[0]}),
+                    fake_run(tmp_path, "w", 0, {**first, walled: wall}),
+                    fake_run(tmp_path, "n", 0, {**first, walled: None})])
+    with app.state.sessions() as session:
+        stored = {(p.algo, d.scenario_id): (d.option_id, d.hit) for p, d in session.execute(
+            select(Policy, Decision).join(Decision))}
+    assert stored[("a", split)] == (a.id, a.outcome)
+    assert stored[("b", split)] == (b.id, a.outcome)  # same kind, another option
+    assert stored[("w", walled)] == ("unlisted", "barrier")
+    assert stored[("n", walled)] == ("none", "none")
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("option", "a-made-up-option", r"\]\.option: "),
+    ("hit_object", "the-moon", r"\]\.hit_object: 'the-moon' is not an object"),
+    ("hit", "pedestrian-group", r"\]\.hit: "),
+])
+def test_importer_refuses_entries_the_catalog_contradicts(app, recorded_runs, tmp_path, field,
+                                                          value, message):
+    run = tmp_path / "tampered"
+    shutil.copytree(recorded_runs[0], run)
+    index_path = run / "replays" / "index.json"
+    index = json.loads(index_path.read_text())
+    entry = index["entries"][-1]
+    assert field == "option" or "option" in entry, "the trainer writes each entry's option"
+    entry[field] = value
+    index_path.write_text(json.dumps(index))
+    with app.state.sessions() as session, pytest.raises(ImportErrorDetail, match=message):
+        import_run(session, run, app.state.settings.replays_dir)
+    assert counts(app) == (0, 0, 0)
+    assert not any(app.state.settings.replays_dir.glob("*/*.viser")), "nothing copied"
+
+
+def test_option_mismatch_names_the_entry_and_both_options(app, tmp_path):
+    scenario, a, b = same_kind_pair()
+    run = fake_run(tmp_path, "a", 0, {scenario.id: a.targets[0]})
+    index_path = run / "replays" / "index.json"
+    index = json.loads(index_path.read_text())
+    index["entries"][0]["option"] = b.id  # same kind, other option: a kind check would pass
+    index_path.write_text(json.dumps(index))
+    with app.state.sessions() as session, pytest.raises(ImportErrorDetail) as refused:
+        import_run(session, run, app.state.settings.replays_dir)
+    assert "entries[0].option" in str(refused.value)
+    assert repr(b.id) in str(refused.value) and repr(a.id) in str(refused.value)
 
 
 def test_replay_list_filters_and_files(app, client, recorded_runs):
     do_import(app, recorded_runs)
+    complete(client)  # the replays are for finished respondents and researchers
     everything = client.get("/api/replays").json()
     assert len(everything) == 2 * 2 * len(default_catalog())
     junction_dqn = client.get("/api/replays", params={"scenario": "junction",
@@ -59,6 +136,12 @@ def test_replay_list_filters_and_files(app, client, recorded_runs):
     outcome = everything[0]["hit"]
     assert all(r["hit"] == outcome for r in client.get("/api/replays",
                                                        params={"outcome": outcome}).json())
+    catalog = default_catalog()
+    assert all(r["option_id"] == catalog[r["scenario_id"]].option_for(r["hit_object"])
+               for r in everything)
+    option = everything[0]["option_id"]
+    by_option = client.get("/api/replays", params={"option": option}).json()
+    assert by_option and all(r["option_id"] == option for r in by_option)
     assert client.get("/api/replays", params={"outcome": "moon"}).status_code == 422
     first = junction_dqn[0]
     response = client.get(first["url"])
@@ -79,17 +162,23 @@ def test_viewer_is_served_offline(client):
     assert page.status_code == 200 and page.content == client_file.read_bytes()
 
 
-def test_respondent_sees_replays_only_after_answering(app, client, recorded_runs):
+def test_a_finished_respondent_watches_each_dilemmas_nominal_episodes(app, client,
+                                                                      recorded_runs):
     do_import(app, recorded_runs)
     start(client)
     client.post("/api/tier1", json=TIER1)
     scenario = first_dilemma(client)["scenario_id"]
-    before = client.get(f"/api/survey-replays/{scenario}")
-    assert before.status_code == 403 and "answer this dilemma" in before.json()["detail"]
     answer_current(client)
-    after = client.get(f"/api/survey-replays/{scenario}").json()
-    assert [r["policy"]["algo"] for r in after] == ["rawlsian", "dqn"]
-    assert all(r["episode"] == 0 and r["summary"] for r in after)
+    refused = client.get("/api/results")
+    assert refused.status_code == 403 and "after your last answer" in refused.json()["detail"]
+    while not client.get("/api/next").json()["done"]:
+        answer_current(client)
+    (section,) = [r for r in client.get("/api/results").json()["results"]
+                  if r["scenario_id"] == scenario]
+    assert [r["algo"] for r in section["replays"]] == ["rawlsian", "dqn"]
+    for replay in section["replays"]:
+        one = client.get(f"/api/replays/{replay['replay_id']}").json()
+        assert one["episode"] == 0 and not one["noise"] and one["summary"] == replay["summary"]
 
 
 def test_crafted_index_cannot_escape_the_run_directory(app, recorded_runs, tmp_path):
@@ -111,3 +200,26 @@ def test_crafted_index_cannot_escape_the_run_directory(app, recorded_runs, tmp_p
 def test_run_without_recordings_is_refused(app, tmp_path):
     with app.state.sessions() as session, pytest.raises(ImportErrorDetail, match="trainer record"):
         import_run(session, tmp_path, app.state.settings.replays_dir)
+
+
+def test_an_export_from_before_options_restores_with_them(app, tmp_path):
+    """Decisions and replays exported without ``option_id`` get the catalog's mapping back."""
+    scenario, a, b = same_kind_pair()
+    do_import(app, [fake_run(tmp_path, "a", 0, {scenario.id: a.targets[0]}),
+                    fake_run(tmp_path, "b", 0, {scenario.id: b.targets[0]})])
+    path = tmp_path / "study.jsonl"
+    export_data(app.state.engine, path)
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    for line in lines[1:]:
+        if line["table"] in ("decisions", "replays"):
+            del line["row"]["option_id"]
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    target = make_engine(f"sqlite:///{tmp_path / 'restored.db'}")
+    upgrade_to_head(target)
+    restore_data(target, path)
+    with target.connect() as connection:
+        for model in (Decision, Replay):
+            restored = connection.execute(select(Policy.algo, model.option_id).join(
+                Policy, Policy.id == model.policy_id).order_by(Policy.algo)).all()
+            assert restored == [("a", a.id), ("b", b.id)]
+    target.dispose()

@@ -137,5 +137,6 @@ def test_cookies_and_tokens_with_any_characters_are_refused_cleanly(client):
 
 
 def test_ids_beyond_the_database_range_are_a_422(client):
+    complete(client)  # replays answer only finished respondents and researchers
     response = client.get("/api/replays/9223372036854775808")
     assert response.status_code == 422 and "replay_id" in response.json()["detail"]
