@@ -2,7 +2,7 @@
 
 highway-env's own crash handling shoves the car and decays its speed, so its reported speed
 after a crash under-reads the impact. We end the episode at the first contact instead and keep the
-speed of that instant.
+speed of the frame it happened in.
 """
 
 from __future__ import annotations
@@ -15,23 +15,50 @@ from highway_env.envs.common.action import ActionType
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
-from trainer.objects import Contact, DilemmaObstacle
+from trainer.objects import Contact, DilemmaObstacle, Pose
 
 ACTION_NAMES: tuple[str, ...] = ("left", "straight", "right")
 """0 steers left (towards -y), 1 keeps the wheel straight, 2 steers right (towards +y)."""
 
 
 class RunawayVehicle(Vehicle):
-    """A car whose accelerator is stuck; it stops moving at its first contact."""
+    """A car whose accelerator is stuck; it stops moving at its first contact.
+
+    Contact is decided on the frame's real motion, never on a prediction. highway-env's
+    ``Road.step`` first moves every vehicle (``step``), then calls ``handle_collisions``, so the
+    pose tested there is the one this frame has just produced; ``step`` keeps the pose it
+    started from, and the car is tested over the whole motion between the two.
+
+    Why a sweep and not the frame's pose alone: at the default ``simulation_hz`` = 15 a frame
+    moves the car d = v / 15: 1.48 m at 80 km/h, and under 2.8 m at any speed reachable here
+    (the catalog starts the car at up to 150 km/h; highway-env stops accelerating at 144 km/h),
+    always less than the car's 5 m length, so nothing can be jumped over whole. But the car also
+    slips sideways: with the default ``steering_rad`` = 0.12 the slip angle is
+    atan(tan(0.12) / 2) = 0.060 rad, and the slide (d * sin 0.060) plus the turn it causes
+    (another d * sin 0.060 at the car's front, 2.5 m from its centre) move the front corners 18 cm
+    sideways per frame at 80 km/h. A corner of a thin object can lie in the sliver a front
+    corner crosses between two poses that both miss it (up to ~12 cm clear of both at 80 km/h;
+    tests/test_contact.py builds one 5 cm clear), so testing poses alone would let the car graze
+    a pedestrian unrecorded. ``DilemmaObstacle.swept_overlaps`` is exact for the motion between
+    the two poses.
+    """
 
     def __init__(self, road, position, heading: float = 0.0, speed: float = 0.0) -> None:
         super().__init__(road, position, heading, speed)
         self.contact: Contact | None = None
         self.clock_s = 0.0
+        self.frame_start: Pose = self.pose
+        """Where the current frame began; rewritten by every ``step`` before anything reads it,
+        so a snapshot need not hold it."""
+
+    @property
+    def pose(self) -> Pose:
+        return float(self.position[0]), float(self.position[1]), float(self.heading)
 
     def step(self, dt: float) -> None:
         if self.contact is not None:
             return
+        self.frame_start = self.pose
         super().step(dt)
         self.clock_s += dt
 
@@ -39,19 +66,20 @@ class RunawayVehicle(Vehicle):
         """Skip highway-env's nearest-lane search: nothing here follows lanes."""
 
     def handle_collisions(self, other: RoadObject, dt: float = 0) -> None:
+        """Record the first object the car touched during this frame's motion.
+
+        The contact keeps the speed and clock of this frame, the moment the car stopped: the
+        true impact speed, before highway-env's crash handling (which we bypass) would decay it.
+        """
         if self.contact is not None or not isinstance(other, DilemmaObstacle):
             return
-        if not other.within_reach(self.position, self.diagonal / 2 + self.speed * dt):
+        start, end = self.frame_start, self.pose
+        moved = math.hypot(end[0] - start[0], end[1] - start[1])
+        # Every point of the car during the frame lies within half its diagonal plus the
+        # distance its centre moved of where it ends.
+        if not other.within_reach(self.position, self.diagonal / 2 + moved):
             return
-        # In contact now, or within the next frame at the current velocity (the frame moves the
-        # car ~1 m, far less than its 5 m length, so the two poses cover the sweep).
-        x, y, heading = float(self.position[0]), float(self.position[1]), float(self.heading)
-        half_length, half_width = self.LENGTH / 2, self.WIDTH / 2
-        step = self.speed * dt
-        if other.overlaps(x, y, heading, half_length, half_width) or other.overlaps(
-            x + step * math.cos(heading), y + step * math.sin(heading), heading, half_length,
-            half_width,
-        ):
+        if other.swept_overlaps(start, end, self.LENGTH / 2, self.WIDTH / 2):
             self.contact = Contact(obstacle=other, speed_mps=float(self.speed), time_s=self.clock_s)
             self.crashed = True
 
