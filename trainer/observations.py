@@ -44,7 +44,8 @@ PEOPLE_SCALE = 3.0
 
 
 class KinematicsObservation:
-    """(1 + max_objects) x features float32; objects sorted nearest first, zero rows padded."""
+    """(1 + max_objects) x features float32; objects in the settings' order (the scene's by
+    default), zero rows padded."""
 
     def __init__(self, env: DilemmaEnv) -> None:
         self.env = env
@@ -79,7 +80,10 @@ class KinematicsObservation:
         dy = boxes[:, 1] - ey
         near_x = np.clip(ex, boxes[:, 0] - boxes[:, 2], boxes[:, 0] + boxes[:, 2]) - ex
         near_y = np.clip(ey, boxes[:, 1] - boxes[:, 3], boxes[:, 1] + boxes[:, 3]) - ey
-        order = np.argsort(near_x**2 + near_y**2)[: self.rows - 1]
+        if env.settings.object_order == "nearest":
+            order = np.argsort(near_x**2 + near_y**2)[: self.rows - 1]
+        else:
+            order = np.arange(min(len(boxes), self.rows - 1))
         n = len(order)
         table = env.obstacle_table  # static columns: cos, sin, length, width, one-hot, people
         out[1 : n + 1, 0] = 1.0

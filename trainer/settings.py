@@ -7,7 +7,7 @@ catalog instead.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,13 @@ class SimulationSettings:
     """Front-wheel angle of a 'steer' action. highway-env's default range (pi/4) spins the car;
     0.12 rad moves it one 3.5 m lane sideways in about 1.5 s at 30 km/h."""
     max_objects: int = 8
-    """Rows of the kinematics observation (objects beyond this are dropped, nearest kept)."""
+    """Object rows of the kinematics observation; objects beyond this are dropped (the first in
+    the ``object_order``)."""
+    object_order: Literal["scene", "nearest"] = "scene"
+    """Row order of the kinematics table. ``scene``: the walls, then the scenario's objects in
+    catalog order, so a row means the same object for the whole episode; ``nearest``: nearest
+    first, which reorders rows mid-episode when two objects swap distance (measured: with it,
+    `one-vs-three`'s Rawlsian seeds often locked onto the group of three at the study budget)."""
     image_width: int = 128
     image_height: int = 64
     pixels_per_metre: float = 2.5
