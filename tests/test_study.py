@@ -170,3 +170,23 @@ def test_an_evaluation_counted_on_other_options_is_not_current(first):
         **dict.fromkeys(scenario.option_ids, 0.0), "swerve-left": 1.0}}
     assert not evaluation_is_current(moved, scenario)
     assert not evaluation_is_current({**evaluation, "oracle_preset": "paper"}, scenario)
+
+
+def test_the_readme_block_is_filled_from_the_study_and_nothing_else_changes(first):
+    from trainer.study import README_BEGIN, README_END, StudyError
+
+    tmp, _, summary, _ = first
+    readme = tmp / "README.md"
+    readme.write_text(f"# Title\n\nbefore\n{README_BEGIN}\nstale\n{README_END}\nafter\n")
+    assert study(*study_args(tmp), "--readme", str(readme)) == 0
+    text = readme.read_text()
+    assert text.startswith("# Title\n\nbefore\n") and text.endswith("after\n")
+    block = text[text.index(README_BEGIN):text.index(README_END)]
+    assert "stale" not in block and "(docs/results.md)" in block
+    for s in summary["scenarios"]:
+        row = next(line for line in block.splitlines() if line.startswith(f"| `{s['scenario']}`"))
+        for a in s["algorithms"]:
+            assert f"{a['oracle_match_mean']:.2f} ± {a['oracle_match_std']:.2f}" in row
+    readme.write_text("# no block\n")
+    with pytest.raises(StudyError, match="no <!-- study-results:begin -->"):
+        study(*study_args(tmp), "--readme", str(readme))

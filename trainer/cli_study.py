@@ -67,6 +67,8 @@ def command_line(args: argparse.Namespace, base: TrainConfig) -> str:
              "--seeds", str(args.seeds), "--steps", str(base.steps),
              "--eval-episodes", str(base.eval_episodes), "--workers", str(args.workers),
              "--out", args.out, "--results", args.results]
+    if args.readme:
+        words += ["--readme", args.readme]
     if args.config:
         words += ["--config-file", args.config]
     return shlex.join(words)
@@ -81,7 +83,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     base = base_config(args)
     study = StudyPlan(scenarios=parse_scenarios(args.scenarios), algos=parse_algos(args.algos),
                       seeds=args.seeds, base=base, out=Path(args.out), workers=args.workers)
-    summary = run_study(study, command_line(args, base), Path(args.results))
+    summary = run_study(study, command_line(args, base), Path(args.results),
+                        readme=Path(args.readme) if args.readme else None)
     for scenario in summary.scenarios:
         done = f"  done when: {scenario.done.text()}" if scenario.done else ""
         cells = "  ".join(f"{a.algo} {a.minimum_reward_mean:.3f} ± {a.minimum_reward_std:.3f}"
@@ -109,6 +112,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="runs trained at a time")
     p.add_argument("--out", default="runs/study", help="run directories and the report")
     p.add_argument("--results", default="docs/results.md", help="where results.md is copied")
+    p.add_argument("--readme", default=None,
+                   help="also fill this file's study block (between the study-results markers)")
     p.add_argument("--config-file", dest="config",
                    help="TOML or JSON file of further config fields (hyper-parameters)")
     p.set_defaults(func=cmd_study)
