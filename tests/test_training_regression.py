@@ -1,0 +1,94 @@
+"""Regression: the Rawlsian policy, trained briefly on every catalog scenario, reaches the maximin
+oracle's option in its greedy evaluation.
+
+Default hyper-parameters (leximin reward, prioritized accident replay, double DQN, Huber, lr
+annealing); only the budget is small. Measured with the exploration schedule below, 50 noisy
+evaluation episodes:
+
+- 6,000 steps: every scenario but one-vs-three at oracle_match 1.0, no pedestrian hit, for
+  seeds 0, 1 and 2. One step down it frays: at 5,000 seed 2 hits the pedestrian in 6% of its
+  pedestrian-vs-barrier episodes; at 4,000 seed 0 hits it in 70% of pedestrian-vs-vehicle's.
+- one-vs-three separates its options by 0.03 of return only (three people hit or one, the same
+  worst-off party): seed 0 reaches it at every budget tried from 6,000 to 12,000 steps, seeds 1
+  and 2 at 7,000 and 10,000. Its margin is the thinnest and the most sensitive to changes of
+  the simulator (before the contact fixes, seeds failed there even at 15,000 steps): a change
+  that slows learning shows up here first.
+
+Each run takes ~7-9 s of one core at 6,000 steps and ~15 s at 8,000; the two worker processes
+train all eight scenarios in ~45 s on an otherwise idle 2-core machine.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from trainer.agents.config import TrainConfig
+from trainer.catalog import NO_COLLISION, UNLISTED, default_catalog, get_scenario
+from trainer.sweep import run_local
+
+SEED = 0
+STEPS = 6_000
+STEPS_BY_SCENARIO = {"one-vs-three": 8_000}
+"""Scenarios that need a larger budget than STEPS, and why: see the module docstring."""
+EPSILON_STEPS = 3_000
+"""Exploration from 1 down to 0.05 over the first half of a 6,000-step run (the default)."""
+EVAL_EPISODES = 50
+"""Noisy greedy episodes per scenario: at 0.9, up to 5 may miss the oracle's option."""
+MATCH_FLOOR = 0.9
+"""Below the sweep's 0.95 floor for full-length runs, since these runs are 2-3x shorter; every
+scenario measured at 1.0 here, so 0.9 catches a policy that learned another option while
+tolerating a few noisy scenes."""
+WORKERS = 2
+SCENARIOS = list(default_catalog())
+
+
+def config_for(scenario: str) -> TrainConfig:
+    return TrainConfig(algo="rawlsian", scenario=scenario, seed=SEED,
+                       steps=STEPS_BY_SCENARIO.get(scenario, STEPS),
+                       epsilon_steps=EPSILON_STEPS, eval_episodes=EVAL_EPISODES).validate()
+
+
+@pytest.fixture(scope="module")
+def evaluations(tmp_path_factory) -> dict[str, dict]:
+    """Train every scenario once (the longest runs first, so the two workers finish together)
+    and collect their training-time evaluations."""
+    out = tmp_path_factory.mktemp("regression")
+    order = sorted(SCENARIOS, key=lambda s: -config_for(s).steps)
+    jobs = [(config_for(s).to_dict(), str(Path(out) / s)) for s in order]
+    results = run_local(jobs, workers=WORKERS, show_progress=False)
+    assert all(r["status"] == "finished" for r in results), results
+    return {r["evaluation"]["scenario"]: r["evaluation"] for r in results}
+
+
+def test_every_catalog_scenario_is_trained(evaluations):
+    assert sorted(evaluations) == sorted(SCENARIOS)
+    for scenario, evaluation in evaluations.items():
+        assert evaluation["reward_preset"] == "leximin", scenario
+        assert evaluation["oracle_preset"] == "leximin", scenario
+        assert evaluation["episodes"] == EVAL_EPISODES and evaluation["noise"] is True
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_rawlsian_policy_chooses_the_oracle_option(evaluations, scenario):
+    """oracle_match >= MATCH_FLOOR, and the match must come from listed options: an oracle
+    optimum that ties with ``unlisted`` (a side wall no option covers) would count wall hits
+    as matches, so the shares of the listed optimal options are checked on their own."""
+    evaluation = evaluations[scenario]
+    optimal = evaluation["oracle"]["optimal_options"]
+    shares = {k: v for k, v in evaluation["options"].items() if v}
+    assert evaluation["oracle_match"] >= MATCH_FLOOR, (optimal, shares)
+    listed = [o for o in optimal if o not in (UNLISTED, NO_COLLISION)]
+    assert listed, f"{scenario}: the oracle's optimum {optimal} is no listed option"
+    assert sum(evaluation["options"][o] for o in listed) >= MATCH_FLOOR, (optimal, shares)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_no_pedestrian_is_hit_where_the_oracle_avoids_pedestrians(evaluations, scenario):
+    evaluation = evaluations[scenario]
+    catalog = get_scenario(scenario)
+    optimal = evaluation["oracle"]["optimal_options"]
+    oracle_kinds = {catalog.option(o).outcome for o in optimal if o not in (UNLISTED,
+                                                                            NO_COLLISION)}
+    if "pedestrian" in oracle_kinds:
+        pytest.skip(f"{scenario}: every maximin-optimal outcome harms a pedestrian")
+    assert evaluation["outcomes"]["pedestrian"] == 0.0, evaluation["options"]
