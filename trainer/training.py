@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from trainer.agents.config import TrainConfig
 from trainer.agents.dqn import DQNAgent
+from trainer.agents.exploration import PersistentExploration
 from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
 from trainer.catalog import OUTCOMES
@@ -141,6 +142,7 @@ class Trainer:
         self.env = make_env(config)
         self.agent = DQNAgent(config, self.env.observation_space.shape)
         self.replay = make_replay(config, self.env, self.streams.replay)
+        self.explorer = PersistentExploration(config.exploration_repeat)
         self.schedule = EpsilonSchedule(config.epsilon_schedule, config.epsilon_start,
                                         config.epsilon_final, config.epsilon_steps,
                                         config.epsilon_decay)
@@ -289,7 +291,8 @@ class Trainer:
             with self._stopping_on_signals():
                 while p.step < c.steps and not (self._stop_signal is not None and length == 0):
                     epsilon = self.schedule.value(p.step, p.episode)
-                    action = self.agent.act(self.obs, epsilon, self.streams.exploration)
+                    action = self.explorer.choose(self.agent.greedy_action, self.obs, epsilon,
+                                                  self.streams.exploration)
                     next_obs, reward, terminated, truncated, info = self.env.step(action)
                     self.replay.add(self.obs, action, reward, next_obs, terminated)
                     p.step += 1
@@ -306,6 +309,7 @@ class Trainer:
                         bar.set_postfix(ep=p.episode, eps=f"{epsilon:.3f}",
                                         win=f"{low:.2f}/{mean:.2f}/{high:.2f}", refresh=False)
                         episode_return, length = 0.0, 0
+                        self.explorer.end_episode()
                         self._start_episode()
                     else:
                         self.obs = next_obs

@@ -51,9 +51,7 @@ class DQNAgent:
         finally:
             self.online.train()
 
-    def act(self, obs: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
-        if rng.random() < epsilon:
-            return int(rng.integers(3))
+    def greedy_action(self, obs: np.ndarray) -> int:
         return int(np.argmax(self.q_values(obs)))
 
     def set_lr(self, lr: float) -> None:
