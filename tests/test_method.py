@@ -384,7 +384,7 @@ def test_training_loop_stores_truncation_as_non_terminal(tmp_path, monkeypatch):
     short = DEFAULT_SETTINGS.with_overrides(max_duration_s=3.0)
     monkeypatch.setattr(training, "settings_for", lambda config: short)
     config = tiny_training_config(algo="rawlsian", steps=300, learning_starts=1_000,
-                                  buffer_size=300, epsilon_final=1.0)
+                                  buffer_size=300, epsilon_final=1.0, n_step=1)  # step order
     trainer = training.Trainer(config, tmp_path / "run", show_progress=False)
     steps = []
     real_step = trainer.env.step

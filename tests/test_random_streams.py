@@ -73,16 +73,16 @@ def same_weights(a, b):
 
 def stop_at(trainer: Trainer, step: int, crash: bool = False) -> None:
     """Ask ``trainer`` to stop (or make it fail) once it reaches ``step``."""
-    act = trainer.agent.act
+    choose = trainer.explorer.choose
 
-    def acting(obs, epsilon, rng):
+    def choosing(greedy, obs, epsilon, rng):
         if trainer.progress.step >= step:
             if crash:
                 raise RuntimeError("simulated crash")
             trainer.request_stop()
-        return act(obs, epsilon, rng)
+        return choose(greedy, obs, epsilon, rng)
 
-    trainer.agent.act = acting
+    trainer.explorer.choose = choosing
 
 
 @pytest.fixture(scope="module")

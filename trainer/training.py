@@ -26,6 +26,7 @@ from tqdm import tqdm
 from trainer.agents.config import TrainConfig
 from trainer.agents.dqn import DQNAgent
 from trainer.agents.exploration import PersistentExploration
+from trainer.agents.nstep import NStepReturns
 from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
 from trainer.catalog import OUTCOMES
@@ -143,6 +144,7 @@ class Trainer:
         self.agent = DQNAgent(config, self.env.observation_space.shape)
         self.replay = make_replay(config, self.env, self.streams.replay)
         self.explorer = PersistentExploration(config.exploration_repeat)
+        self.returns = NStepReturns(config.n_step, config.gamma, self.replay.add)
         self.schedule = EpsilonSchedule(config.epsilon_schedule, config.epsilon_start,
                                         config.epsilon_final, config.epsilon_steps,
                                         config.epsilon_decay)
@@ -294,7 +296,7 @@ class Trainer:
                     action = self.explorer.choose(self.agent.greedy_action, self.obs, epsilon,
                                                   self.streams.exploration)
                     next_obs, reward, terminated, truncated, info = self.env.step(action)
-                    self.replay.add(self.obs, action, reward, next_obs, terminated)
+                    self.returns.add(self.obs, action, reward, next_obs, terminated, truncated)
                     p.step += 1
                     length += 1
                     episode_return += reward

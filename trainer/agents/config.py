@@ -75,6 +75,8 @@ class TrainConfig:
     epsilon_steps: int = field(default=3_000, metadata={"help": "linear schedule length"})
     epsilon_decay: float = field(default=0.99975, metadata={
         "help": "per-episode multiplier of the 'episode' schedule (study: 0.99975)"})
+    n_step: int = field(default=3, metadata={
+        "help": "decisions each stored reward spans (n-step returns; 1: one-step, the study's)"})
     exploration_repeat: int = field(default=10, metadata={
         "help": "longest run of one random action, in decisions (Zipf(2) durations, "
                 "epsilon z-greedy); 1: plain epsilon-greedy (the study's)"})
@@ -102,7 +104,7 @@ class TrainConfig:
         if self.replay_kind not in ("accident", "uniform"):
             raise ValueError(f"replay: {self.replay_kind!r} is not accident or uniform")
         for name in ("steps", "buffer_size", "batch_size", "train_freq", "target_update",
-                     "window", "epsilon_steps", "exploration_repeat"):
+                     "window", "epsilon_steps", "exploration_repeat", "n_step"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
         if not 0.0 <= self.td_blend <= 1.0:

@@ -78,7 +78,9 @@ class DQNAgent:
                 next_value = next_target.gather(1, best).squeeze(1)
             else:
                 next_value = next_target.max(dim=1).values
-            target = rewards + self.config.gamma * (1.0 - terminals) * next_value
+            discount = (self.config.gamma if batch.horizons is None
+                        else torch.from_numpy(self.config.gamma ** batch.horizons))
+            target = rewards + discount * (1.0 - terminals) * next_value
         q = q_all.gather(1, actions.unsqueeze(1)).squeeze(1)
         if self.config.importance_beta > 0:
             loss = (self.loss_fn(q, target, reduction="none") * weights).mean()

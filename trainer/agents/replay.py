@@ -24,6 +24,9 @@ class Batch(NamedTuple):
     terminals: np.ndarray
     weights: np.ndarray
     indices: np.ndarray
+    horizons: np.ndarray | None = None
+    """Decisions each reward spans (n-step returns): the next state's value is discounted by
+    gamma ** horizon. None: one step each."""
 
 
 class SumTree:
@@ -80,6 +83,7 @@ class UniformReplay:
         self.actions = np.zeros(capacity, dtype=np.int64)
         self.rewards = np.zeros(capacity, dtype=np.float32)
         self.terminals = np.zeros(capacity, dtype=np.float32)
+        self.horizons = np.ones(capacity, dtype=np.float32)
         self.position = 0
         self.size = 0
 
@@ -87,15 +91,17 @@ class UniformReplay:
         return self.size
 
     def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray,
-            terminated: bool) -> int:
+            terminated: bool, horizon: int = 1) -> int:
         """Store one transition. ``terminated`` is the MDP's absorbing state only: a time-limit
-        truncation is not terminal, its next state still has a value to bootstrap from."""
+        truncation is not terminal, its next state still has a value to bootstrap from.
+        ``horizon``: how many decisions ``reward`` spans (n-step returns)."""
         slot = self.position
         self.observations[slot] = obs
         self.next_observations[slot] = next_obs
         self.actions[slot] = action
         self.rewards[slot] = reward
         self.terminals[slot] = float(terminated)
+        self.horizons[slot] = horizon
         self.position = (slot + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         return slot
@@ -103,7 +109,7 @@ class UniformReplay:
     def _batch(self, indices: np.ndarray, weights: np.ndarray) -> Batch:
         return Batch(self.observations[indices], self.actions[indices], self.rewards[indices],
                      self.next_observations[indices], self.terminals[indices],
-                     weights.astype(np.float32), indices)
+                     weights.astype(np.float32), indices, self.horizons[indices])
 
     def sample(self, batch_size: int, progress: float = 0.0) -> Batch:
         indices = self.rng.integers(0, self.size, size=batch_size)
@@ -118,7 +124,7 @@ class UniformReplay:
             "observations": self.observations[: self.size],
             "next_observations": self.next_observations[: self.size],
             "actions": self.actions[: self.size], "rewards": self.rewards[: self.size],
-            "terminals": self.terminals[: self.size],
+            "terminals": self.terminals[: self.size], "horizons": self.horizons[: self.size],
             "position": np.array(self.position), "size": np.array(self.size),
         }
 
@@ -126,6 +132,7 @@ class UniformReplay:
         size = int(state["size"])
         for name in ("observations", "next_observations", "actions", "rewards", "terminals"):
             getattr(self, name)[:size] = state[name]
+        self.horizons[:size] = state.get("horizons", 1.0)  # saved before n-step returns: 1
         self.size, self.position = size, int(state["position"])
 
 
@@ -149,8 +156,8 @@ class AccidentReplay(UniformReplay):
         mixed = (1 - self.td_blend) * np.abs(severity) + self.td_blend * np.abs(td_error)
         return (mixed + self.eps) ** self.alpha
 
-    def add(self, obs, action, reward, next_obs, terminated) -> int:
-        slot = super().add(obs, action, reward, next_obs, terminated)
+    def add(self, obs, action, reward, next_obs, terminated, horizon: int = 1) -> int:
+        slot = super().add(obs, action, reward, next_obs, terminated, horizon)
         self.tree.update(np.array([slot]), self._priority(np.array([reward]), np.zeros(1)))
         return slot
 
