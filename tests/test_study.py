@@ -190,3 +190,25 @@ def test_the_readme_block_is_filled_from_the_study_and_nothing_else_changes(firs
     readme.write_text("# no block\n")
     with pytest.raises(StudyError, match="no <!-- study-results:begin -->"):
         study(*study_args(tmp), "--readme", str(readme))
+
+
+def test_a_run_saved_before_a_config_field_existed_is_not_reused(first, tmp_path):
+    """Its config lacks the field, and its value then was not today's default."""
+    import shutil
+
+    from trainer.study import StudyError, run_state
+
+    _, out, _, _ = first
+    run = tmp_path / "old-run"
+    shutil.copytree(run_dirs(out)[0], run)
+    saved = json.loads((run / "config.json").read_text())
+    del saved["n_step"]
+    (run / "config.json").write_text(json.dumps(saved))
+    from trainer.agents.config import TrainConfig
+
+    config = TrainConfig.from_dict({k: v for k, v in json.loads(
+        (run_dirs(out)[0] / "config.json").read_text()).items() if k not in ("versions",
+                                                                              "resolved")})
+    assert run_state(run_dirs(out)[0], config) == "finished"
+    with pytest.raises(StudyError, match="n_step"):
+        run_state(run, config)

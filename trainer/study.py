@@ -38,6 +38,7 @@ from trainer.evaluation import DEFAULT_ORACLE_PRESET
 from trainer.rundir import RunDir, write_json
 from trainer.sweep import CURVE_POINTS, ORACLE_MATCH_FLOOR, curves, plan, run_local, run_name
 from trainer.sweep import run_minimum_reward as minimum_reward_of
+from trainer.training import config_changes
 
 DONE_SEEDS_SHARE = 0.9
 """A scenario is done when at least this share of the Rawlsian seeds passes (9 of 10)."""
@@ -83,14 +84,6 @@ class StudyPlan:
 RunState = Literal["new", "finished", "partial"]
 
 
-def saved_config(run: Path) -> TrainConfig | None:
-    path = RunDir(run).config
-    if not path.exists():
-        return None
-    data = json.loads(path.read_text(encoding="utf-8"))
-    return TrainConfig.from_dict({k: v for k, v in data.items() if k in CONFIG_FIELDS})
-
-
 def _read_json(path: Path) -> dict | None:
     return json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
 
@@ -101,12 +94,12 @@ def run_state(run: Path, config: TrainConfig) -> RunState:
     anything else is refused rather than overwritten."""
     if not run.exists() or not any(run.iterdir()):
         return "new"
-    saved = saved_config(run)
+    saved = _read_json(RunDir(run).config)
     if saved is None:
         raise StudyError(f"{run}: not empty and not a run directory (no config.json); "
                          "move it away or choose another --out")
-    if saved != config:
-        changed = [f for f in CONFIG_FIELDS if getattr(saved, f) != getattr(config, f)]
+    changed = config_changes(saved, config, allowed=())
+    if changed:
         raise StudyError(f"{run}: a run with another configuration ({', '.join(changed)} "
                          "differ); choose another --out or delete it")
     status = _read_json(RunDir(run).status) or {}

@@ -104,7 +104,10 @@ def config_changes(saved: dict[str, Any], config: TrainConfig,
     except (TypeError, ValueError):
         return sorted(set(saved) ^ set(current)) or ["config"]
     normalised["resolved"] = saved.get("resolved")
-    return sorted(k for k in current if k not in allowed and normalised.get(k) != current[k])
+    missing = {k for k in current if k not in saved}  # written before the field existed: its
+    # value then was not today's default, so such a run is never taken for this config
+    return sorted(k for k in current if k not in allowed
+                  and (k in missing or normalised.get(k) != current[k]))
 
 
 def resume_problem(payload: dict[str, Any], config: TrainConfig) -> str | None:
