@@ -6,6 +6,8 @@ RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
 RUN_DIR ?= runs/quickstart
 
+CHROMIUM := /usr/bin/chromium
+
 .PHONY: run train test bench clean
 
 $(RUN_STAMP): pyproject.toml
@@ -28,7 +30,12 @@ run: $(RUN_STAMP)
 train: $(RUN_STAMP)
 	$(BIN)/trainer quickstart --out $(RUN_DIR)
 
-test: $(TEST_STAMP)
+# The browser tests drive Debian's Chromium (never a downloaded browser); install it once.
+$(CHROMIUM):
+	DEBIAN_FRONTEND=noninteractive apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+
+test: $(TEST_STAMP) $(CHROMIUM)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
