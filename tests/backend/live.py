@@ -69,3 +69,18 @@ def server_env(settings) -> dict[str, str]:
     if settings.completion_redirect_url:
         env["COMPLETION_REDIRECT_URL"] = settings.completion_redirect_url
     return env
+
+
+def serve_with_runs(settings, runs) -> LiveServer:
+    """A live server over a migrated database holding ``runs`` (imported run directories)."""
+    from backend.db import make_engine, session_factory
+    from backend.importer import import_run
+    from backend.migrate import upgrade_to_head
+
+    engine = make_engine(settings.resolved_database_url)
+    upgrade_to_head(engine)
+    with session_factory(engine)() as session:
+        for run in runs:
+            import_run(session, run, settings.replays_dir)
+    engine.dispose()
+    return LiveServer(server_env(settings))

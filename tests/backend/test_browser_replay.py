@@ -10,11 +10,8 @@ import pytest
 from PIL import Image
 from playwright.sync_api import sync_playwright
 
-from backend.db import make_engine, session_factory
-from backend.importer import import_run
-from backend.migrate import upgrade_to_head
 from backend.researchers import add_researcher
-from tests.backend.live import LiveServer, server_env
+from tests.backend.live import serve_with_runs
 from tests.backend.test_browser_survey import CHROMIUM, CHROMIUM_ARGS
 
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
@@ -27,14 +24,9 @@ def database_url(tmp_path) -> str:
 
 @pytest.fixture
 def server(settings, recorded_runs):
-    engine = make_engine(settings.resolved_database_url)
-    upgrade_to_head(engine)
-    with session_factory(engine)() as session:
-        for run in recorded_runs:
-            import_run(session, run, settings.replays_dir)
-    engine.dispose()
+    live = serve_with_runs(settings, recorded_runs)
     add_researcher(settings, EMAIL, PASSWORD)  # replays: researchers, finished respondents
-    live = LiveServer(server_env(settings)).start()
+    live.start()
     yield live
     live.stop()
 

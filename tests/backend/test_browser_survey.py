@@ -9,10 +9,7 @@ import pytest
 from playwright.sync_api import Page, expect, sync_playwright
 from sqlalchemy import create_engine, text
 
-from backend.db import make_engine, session_factory
-from backend.importer import import_run
-from backend.migrate import upgrade_to_head
-from tests.backend.live import LiveServer, server_env
+from tests.backend.live import LiveServer, serve_with_runs, server_env
 from trainer.catalog import default_catalog
 
 CHROMIUM = "/usr/bin/chromium"
@@ -128,13 +125,7 @@ def test_chinese_by_keyboard_resumes_after_reload(browser, server, settings):
 
 @pytest.fixture
 def server_with_replays(settings, recorded_runs):
-    engine = make_engine(settings.resolved_database_url)
-    upgrade_to_head(engine)
-    with session_factory(engine)() as session:
-        for run in recorded_runs:
-            import_run(session, run, settings.replays_dir)
-    engine.dispose()
-    live = LiveServer(server_env(settings)).start()
+    live = serve_with_runs(settings, recorded_runs).start()
     yield live
     live.stop()
 
