@@ -92,8 +92,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"{result['algo']} seed {result['seed']} on {result['scenario']} "
         f"({result['episodes']} greedy episodes, noise {'on' if result['noise'] else 'off'})"
     )
-    for kind, share in result["outcomes"].items():
-        print(f"  {kind:11s} {share:6.1%}")
+    from trainer.catalog import get_scenario
+
+    labels = {o.id: o.label.en for o in get_scenario(result["scenario"]).options}
+    for option, share in result["options"].items():
+        print(f"  {option:14s} {share:6.1%}  {labels.get(option, '')}")
+    kinds = ", ".join(f"{k} {v:.0%}" for k, v in result["outcomes"].items() if v)
+    print(f"  by kind (coarse): {kinds}")
     speeds = result["impact_speed_kmh"]
     if speeds["count"]:
         print(
@@ -101,8 +106,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             f"p90 {speeds['p90']:.1f})"
         )
     print(
-        f"  mean return {result['mean_return']:.3f}; oracle ({result['oracle_preset']}) hits "
-        f"{result['oracle']['hit']}; match {result['oracle_match']:.1%}"
+        f"  mean return {result['mean_return']:.3f}; oracle ({result['oracle_preset']}) "
+        f"optimal options: {', '.join(result['oracle']['optimal_options'])}; "
+        f"match {result['oracle_match']:.1%}"
     )
     return 0
 
