@@ -18,7 +18,8 @@ async function load() {
     const tr = document.createElement("tr");
     const cells = [r.scenario_title, `${r.policy.algo} seed ${r.policy.seed}`,
       `${r.episode}${r.noise ? " (noisy)" : ""}`,
-      r.hit === "none" ? "none" : `${r.hit} at ${r.impact_speed_kmh.toFixed(1)} km/h`];
+      r.option_id === "none" ? "none (no collision)"
+        : `${r.option_id}: ${r.hit_object} at ${r.impact_speed_kmh.toFixed(1)} km/h`];
     for (const text of cells) {
       const td = document.createElement("td");
       td.textContent = text;
