@@ -13,9 +13,10 @@ from typing import Any
 from trainer.agents.config import ALGORITHMS, TrainConfig
 from trainer.catalog import default_catalog, get_scenario
 
-STUDY_STEPS = 6_000
-"""Training steps per run: the 160 runs of the whole study fit in 20 minutes on 2 idle cores
-(docs/results.md states the time measured)."""
+STUDY_STEPS = 10_000
+"""Training steps per run: enough for 3-step returns on every scenario (junction-60 is the
+slowest to settle), and the 160 runs still fit in 20 minutes on 2 idle cores (docs/results.md
+states the time measured)."""
 STUDY_EVAL_EPISODES = 100
 STUDY_SEEDS = 10
 

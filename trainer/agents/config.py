@@ -77,9 +77,10 @@ class TrainConfig:
         "help": "per-episode multiplier of the 'episode' schedule (study: 0.99975)"})
     n_step: int = field(default=3, metadata={
         "help": "decisions each stored reward spans (n-step returns; 1: one-step, the study's)"})
-    exploration_repeat: int = field(default=10, metadata={
+    exploration_repeat: int = field(default=1, metadata={
         "help": "longest run of one random action, in decisions (Zipf(2) durations, "
-                "epsilon z-greedy); 1: plain epsilon-greedy (the study's)"})
+                "epsilon z-greedy); 1: plain epsilon-greedy (the study's, and the default: "
+                "with 3-step returns persistence measured no better)"})
     # bookkeeping
     window: int = field(default=10, metadata={"help": "episodes per metrics window (study: 10)"})
     save_threshold: float = field(default=-0.65, metadata={
