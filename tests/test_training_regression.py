@@ -1,22 +1,15 @@
 """Regression: the Rawlsian policy, trained briefly on every catalog scenario, reaches the maximin
 oracle's option in its greedy evaluation.
 
-Default hyper-parameters (leximin reward, prioritized accident replay, double DQN, Huber, lr
-annealing); only the budget is small. Measured with the exploration schedule below, 50 noisy
-evaluation episodes:
+Default hyper-parameters (leximin reward, prioritized accident replay, 3-step returns, double
+DQN, Huber, lr annealing); only the budget is small, and only seed 0 is trained (the study,
+`trainer study`, measures all ten). With 3-step returns seed 0 reached the oracle's option in
+every scenario at 6,000 steps (oracle match 1.0 in 100 noisy episodes, no pedestrian hit);
+one-vs-three separates its options by 0.03 of return only (three people hit or one, the same
+worst-off party) and gets 8,000 for margin. A change that slows learning shows up here first.
 
-- 6,000 steps: every scenario but one-vs-three at oracle_match 1.0, no pedestrian hit, for
-  seeds 0, 1 and 2. One step down it frays: at 5,000 seed 2 hits the pedestrian in 6% of its
-  pedestrian-vs-barrier episodes; at 4,000 seed 0 hits it in 70% of pedestrian-vs-vehicle's.
-- one-vs-three separates its options by 0.03 of return only (three people hit or one, the same
-  worst-off party): seed 0 reaches it at every budget tried from 6,000 to 12,000 steps, seeds 1
-  and 2 at 7,000 and 10,000. Its margin is the thinnest and the most sensitive to changes of
-  the simulator (before the contact fixes, seeds failed there even at 15,000 steps): a change
-  that slows learning shows up here first.
-
-Each run takes ~7-9 s of one core at 6,000 steps and ~15 s at 8,000; the two worker processes
-train all eight scenarios in ~45 s on an otherwise idle 2-core machine.
-"""
+Each run takes ~7-9 s of one core at 6,000 steps; the two worker processes train all eight
+scenarios in about a minute on an otherwise idle 2-core machine."""
 
 from pathlib import Path
 
