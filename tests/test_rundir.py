@@ -45,14 +45,14 @@ def assert_logged_once_each(run: Path) -> None:
 def interrupted(config: TrainConfig, run: Path, at_step: int) -> None:
     """A run stopped as Ctrl-C stops it, at the end of the episode under way at ``at_step``."""
     trainer = Trainer(config, run, show_progress=False)
-    act = trainer.agent.act
+    choose = trainer.explorer.choose
 
-    def acting(obs, epsilon, rng):
+    def choosing(greedy, obs, epsilon, rng):
         if trainer.progress.step >= at_step:
             trainer.request_stop()
-        return act(obs, epsilon, rng)
+        return choose(greedy, obs, epsilon, rng)
 
-    trainer.agent.act = acting
+    trainer.explorer.choose = choosing
     assert trainer.train()["status"] == "interrupted"
 
 
