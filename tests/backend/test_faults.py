@@ -75,6 +75,15 @@ def respondent(base: str, tally: Tally, deadline: float) -> None:
                 time.sleep(0.02)
 
 
+def wait_for_answers(tally: Tally, count: float, deadline: float) -> None:
+    """Return once ``count`` answers are acknowledged (or the deadline passes)."""
+    while time.monotonic() < deadline:
+        with tally.lock:
+            if len(tally.acked) >= count:
+                return
+        time.sleep(0.005)
+
+
 def terminate_app_connections() -> int:
     with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
         rows = conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
@@ -90,15 +99,18 @@ def test_no_acknowledged_answer_is_lost_or_duplicated(settings, capsys):
                for _ in range(RESPONDENTS)]
     for thread in threads:
         thread.start()
+    total = RESPONDENTS * SURVEYS_EACH * 9
     try:
-        time.sleep(1.5)
+        # Faults strike at points of progress, not of time: a fast machine must not finish the
+        # load before them.
+        wait_for_answers(tally, total * 0.15, deadline)
         server.kill()  # SIGKILL mid-load
         restarted = LiveServer(server_env(settings), workers=2)
         restarted.port, restarted.url = server.port, server.url
         server = restarted.start()
-        time.sleep(1.5)
+        wait_for_answers(tally, total * 0.45, deadline)
         terminated = terminate_app_connections()  # the database drops every connection
-        time.sleep(1.0)
+        wait_for_answers(tally, total * 0.7, deadline)
         terminated += terminate_app_connections()
         for thread in threads:
             thread.join(timeout=DEADLINE_S)
