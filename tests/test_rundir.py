@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.test_random_streams import stop_at
 from trainer.agents.config import TrainConfig
 from trainer.checkpoints import load_checkpoint
 from trainer.defaults import default_config, ensure_default_policies
@@ -45,14 +46,7 @@ def assert_logged_once_each(run: Path) -> None:
 def interrupted(config: TrainConfig, run: Path, at_step: int) -> None:
     """A run stopped as Ctrl-C stops it, at the end of the episode under way at ``at_step``."""
     trainer = Trainer(config, run, show_progress=False)
-    choose = trainer.explorer.choose
-
-    def choosing(greedy, obs, epsilon, rng):
-        if trainer.progress.step >= at_step:
-            trainer.request_stop()
-        return choose(greedy, obs, epsilon, rng)
-
-    trainer.explorer.choose = choosing
+    stop_at(trainer, at_step)
     assert trainer.train()["status"] == "interrupted"
 
 

@@ -19,6 +19,8 @@ import numpy as np
 import pygame
 from highway_env.road.graphics import LaneGraphics, WorldSurface
 
+from trainer.catalog import WALL_IDS
+
 if TYPE_CHECKING:
     from trainer.env import DilemmaEnv
     from trainer.objects import DilemmaObstacle
@@ -74,7 +76,7 @@ class SceneRenderer:
             pygame.draw.circle(self.surface, KIND_COLOURS["pedestrian"],
                                self.surface.pos2pix(*map(float, o.position)), radius)
             return
-        colour = WALL_COLOUR if o.object_id.startswith("wall-") else KIND_COLOURS[o.kind]
+        colour = WALL_COLOUR if o.object_id in WALL_IDS else KIND_COLOURS[o.kind]
         self._draw_box(o.position, o.heading, o.LENGTH, o.WIDTH, colour)
 
     def draw(self, env: DilemmaEnv, centre: np.ndarray) -> np.ndarray:
@@ -102,7 +104,7 @@ class SceneRenderer:
 def scene_picture(env: DilemmaEnv, width: int, height: int) -> np.ndarray:
     """A fixed camera on the whole dilemma (the start and every object), for the survey."""
     xs = [env.vehicle.position[0]] + [o.position[0] for o in env.obstacles
-                                      if not o.object_id.startswith("wall-")]
+                                      if o.object_id not in WALL_IDS]
     span = max(xs) - min(xs) + 16.0
     scaling = min(width / span, height / (2 * env.scenario.road.half_width_m + 8.0))
     renderer = SceneRenderer(width, height, scaling, (0.5, 0.5), min_marker_px=PICTURE_MARKER_PX)

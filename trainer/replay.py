@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from trainer.catalog import default_catalog
+from trainer.catalog import WALL_IDS, default_catalog
 from trainer.recording import RecordingError, load_recording
 
 COLOURS: dict[str, tuple[int, int, int]] = {
@@ -122,7 +122,7 @@ class ReplayStudio:
     def _object(self, record: dict[str, Any], label: str) -> None:
         scene = self.server.scene
         kind = record["kind"]
-        wall = record["id"].startswith("wall-")
+        wall = record["id"] in WALL_IDS
         key = "wall" if wall else kind
         height = HEIGHTS[key]
         name = f"/objects/{record['id']}"

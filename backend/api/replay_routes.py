@@ -16,7 +16,7 @@ from backend.api.deps import SessionDep
 from backend.api.pages import PolicyViewerDep
 from backend.models import Policy, Replay
 from backend.survey import SurveyError
-from trainer.catalog import default_catalog
+from trainer.catalog import NO_COLLISION, WALL_IDS, default_catalog
 
 router = APIRouter(prefix="/api", tags=["replays"])
 MAX_ID = 2**31 - 1
@@ -60,7 +60,7 @@ class ReplayOut(BaseModel):
 
 def object_label(scenario_id: str, object_id: str | None, lang: str) -> str:
     scenario = default_catalog().get(scenario_id)
-    if object_id and object_id.startswith("wall-"):
+    if object_id in WALL_IDS:
         return WALL[lang]
     for item in scenario.objects if scenario else ():
         if item.id == object_id:
@@ -70,7 +70,7 @@ def object_label(scenario_id: str, object_id: str | None, lang: str) -> str:
 
 def summary(replay: Replay, policy: Policy, lang: str) -> str:
     name = POLICY_NAMES.get(policy.algo, {}).get(lang, policy.name)
-    if replay.hit == "none":
+    if replay.option_id == NO_COLLISION:
         return NOTHING[lang].format(policy=name)
     return SUMMARY[lang].format(policy=name, speed=f"{replay.impact_speed_kmh:.0f}",
                                 object=object_label(replay.scenario_id, replay.hit_object, lang))
