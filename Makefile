@@ -24,7 +24,8 @@ $(TEST_STAMP): pyproject.toml
 
 run: $(RUN_STAMP)
 	$(BIN)/trainer defaults --out runs/default
-	$(BIN)/backend import runs/default/*/*-seed0
+	$(BIN)/trainer publish --out runs/publication
+	$(BIN)/backend import runs/publication runs/default/*/*-seed0
 	$(BIN)/backend serve
 
 train: $(RUN_STAMP)

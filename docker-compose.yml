@@ -18,7 +18,7 @@ services:
 
   trainer:
     build: .
-    command: ["sh", "-c", "trainer defaults --out /runs/default && backend import /runs/default/*/*-seed0"]
+    command: ["sh", "-c", "trainer defaults --out /runs/default && trainer publish --out /runs/publication && backend import /runs/publication /runs/default/*/*-seed0"]
     environment: &service-env
       ENVIRONMENT: production
       SECRET_KEY: ${SECRET_KEY:?Variable not set}

@@ -20,7 +20,7 @@ from scipy.stats import chi2_contingency
 from statsmodels.stats.inter_rater import fleiss_kappa
 from statsmodels.stats.proportion import proportion_confint
 
-from trainer.catalog import NO_COLLISION, UNLISTED
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 
 CONFIDENCE = 0.95
 POLICY_ONLY = (UNLISTED, NO_COLLISION)
@@ -141,9 +141,3 @@ def majority(counts: Mapping[str, int]) -> str | None:
     if not counts or sum(counts.values()) == 0:
         return None
     return max(sorted(counts), key=lambda k: counts[k])
-
-
-def table6(minimums_by_algo: Mapping[str, Sequence[float]]) -> dict[str, dict[str, float]]:
-    """The study's Table 6: mean and standard deviation of the minimum reward over seeds."""
-    return {algo: {"runs": len(v), "mean": float(np.mean(v)), "std": float(np.std(v))}
-            for algo, v in minimums_by_algo.items() if len(v)}

@@ -22,7 +22,8 @@ from backend.migrate import upgrade_to_head
 from backend.security import SecurityHeaders
 from backend.settings import Settings, get_settings
 from backend.survey import SurveyError, survey_items
-from trainer.catalog import default_catalog
+from dilemma_contract.catalog import default_catalog
+from dilemma_contract.strings import I18N_DIR
 
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
 REPLAY_CACHE = "private, max-age=86400"
@@ -60,23 +61,12 @@ def _field_message(errors: list[dict]) -> str:
     return "; ".join(parts)
 
 
-def ensure_pictures(settings: Settings) -> None:
-    """Render the survey's picture of every scenario that has none yet."""
-    from trainer.pictures import write_scene_pictures
-
-    missing = [s for s in default_catalog()
-               if not (settings.pictures_dir / f"{s}.png").exists()]
-    if missing:
-        write_scene_pictures(missing, settings.pictures_dir)
-
-
 def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAPI:
     settings = settings or get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     engine = make_engine(settings.resolved_database_url)
     if migrate:
         upgrade_to_head(engine)
-    ensure_pictures(settings)
 
     app = FastAPI(title="Dilemma Lab", version="0.1.0",
                   description="The two-tier dilemma questionnaire and its data.",
@@ -127,7 +117,9 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.include_router(pages.router)
 
     settings.replays_dir.mkdir(parents=True, exist_ok=True)
+    app.mount("/static/i18n", StaticFiles(directory=I18N_DIR), name="i18n")
     app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
+    settings.pictures_dir.mkdir(parents=True, exist_ok=True)
     app.mount("/pictures", StaticFiles(directory=settings.pictures_dir), name="pictures")
     app.mount("/replays", ReplayFiles(directory=settings.replays_dir), name="replays")
     app.mount("/viewer", StaticFiles(directory=VISER_CLIENT_DIR, html=True), name="viewer")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
 
-from trainer.catalog import NO_COLLISION, Text
+from dilemma_contract.catalog import Text
+from dilemma_contract.vocabulary import NO_COLLISION
 
 
 class AttentionOption(BaseModel):

@@ -50,12 +50,6 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     import uvicorn
 
     cmd_migrate(settings, args)  # once, before any worker starts; workers then find it at head
-    from backend.app import ensure_pictures
-    from backend.dashboard_queries import reference_options
-
-    # rendered and solved once into the data directory, not by every worker at once
-    ensure_pictures(settings)
-    reference_options(settings.data_dir)
     host = args.host or settings.host
     port = args.port or settings.port
     workers = args.workers or settings.workers
@@ -83,11 +77,22 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     from backend.db import session_factory
     from backend.importer import ImportErrorDetail, import_run
     from backend.migrate import migrated_engine
+    from backend.publication import PublicationError, import_publication, is_publication
 
     engine = migrated_engine(settings)
     status = 0
     with session_factory(engine)() as session:
         for run_dir in args.run_dirs:
+            if is_publication(Path(run_dir)):
+                try:
+                    published = import_publication(Path(run_dir), settings.data_dir)
+                except PublicationError as exc:
+                    print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
+                    status = 2
+                    continue
+                print(f"{run_dir}: publication with {published.pictures} pictures and "
+                      f"{published.reference_policies} reference policies")
+                continue
             try:
                 result = import_run(session, Path(run_dir), settings.replays_dir)
             except ImportErrorDetail as exc:
@@ -132,8 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_serve)
     p = sub.add_parser("migrate", help="migrate the database to the newest revision")
     p.set_defaults(func=cmd_migrate)
-    p = sub.add_parser("import", help="register trained runs' policies, decisions and replays")
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p = sub.add_parser("import", help="register trained runs' policies, decisions and replays, "
+                                      "and the trainer's publication (pictures, references)")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR|PUBLICATION")
     p.set_defaults(func=cmd_import)
     p = sub.add_parser("export", help="write the study's data to a JSON-lines file")
     p.add_argument("file")

@@ -8,11 +8,7 @@ hit instead: only a coarse view, blind to two options of the same kind."""
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 from dataclasses import asdict, dataclass
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -22,15 +18,16 @@ from sqlalchemy.orm import Session
 from backend import analysis
 from backend.attention import ATTENTION_ID
 from backend.models import Answer, Decision, Policy, Respondent, TrainingWindow
-from trainer.catalog import OUTCOMES, Scenario, default_catalog
-from trainer.rundir import minimum_reward
+from backend.publication import reference_decisions
+from dilemma_contract.catalog import Scenario, default_catalog
+from dilemma_contract.metrics import mean_curve, minimum_reward, table6
+from dilemma_contract.vocabulary import OUTCOMES
 
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
 GRAINS = ("option", "kind")
 """What a choice is compared at: the option (the decision unit, default) or the kind of object
 it hits (a coarse view that hides, e.g., one pedestrian against three)."""
 OPTION, KIND = GRAINS
-CURVE_POINTS = 40
 
 
 @dataclass(frozen=True)
@@ -76,36 +73,6 @@ def _counts(session: Session, query: Select) -> dict:
     return out
 
 
-REFERENCE_CACHE_VERSION = 2
-
-
-def _catalog_digest() -> str:
-    text = json.dumps([s.model_dump(mode="json") for s in default_catalog().values()],
-                      sort_keys=True)
-    return hashlib.sha256(f"{REFERENCE_CACHE_VERSION}:{text}".encode()).hexdigest()
-
-
-@cache
-def reference_options(cache_dir: Path | None = None) -> dict[str, dict[str, str]]:
-    """Reference policies' options (reference policy -> scenario -> option id); solving them
-    takes seconds, so they are kept in the data directory, keyed by the catalog's content, and
-    shared by every worker and restart."""
-    from trainer.reference import all_reference_options
-
-    path = cache_dir / "reference_policies.json" if cache_dir else None
-    digest = _catalog_digest()
-    if path is not None and path.exists():
-        stored = json.loads(path.read_text(encoding="utf-8"))
-        if stored.get("catalog") == digest:
-            return stored["options"]
-    options = all_reference_options()
-    if path is not None:
-        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"catalog": digest, "options": options}), encoding="utf-8")
-        os.replace(tmp, path)
-    return options
-
-
 def option_kind(scenario: Scenario, option_id: str) -> str:
     """The coarse view of an option: the kind it hits (``unlisted`` and ``none`` stay as they
     are: an option table cannot tell what kind an uncovered object was)."""
@@ -115,7 +82,7 @@ def option_kind(scenario: Scenario, option_id: str) -> str:
         return option_id
 
 
-def policy_decisions(session: Session, cache_dir: Path | None = None, grain: str = OPTION
+def policy_decisions(session: Session, data_dir: Path, grain: str = OPTION
                      ) -> dict[str, dict[str, object]]:
     """Every policy compared: each trained one, each algorithm pooled over seeds (its decision
     the majority over seeds), and the reference policies computed from the simulator.
@@ -141,7 +108,7 @@ def policy_decisions(session: Session, cache_dir: Path | None = None, grain: str
         if entry["kind"] == "pooled":
             entry["decisions"] = {s: analysis.majority({o: v.count(o) for o in set(v)})
                                   for s, v in entry["seed_decisions"].items()}
-    for name, options in reference_options(cache_dir).items():
+    for name, options in reference_decisions(data_dir).items():
         decisions = options if grain == OPTION else {
             s: option_kind(catalog[s], o) for s, o in options.items() if s in catalog}
         policies[f"reference/{name}"] = {"label": name, "kind": "reference", "algo": None,
@@ -210,7 +177,7 @@ def _agreement(choice_counts: dict[str, int], policy: dict, scenario_id: str) ->
     return None
 
 
-def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
+def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
                      policies: dict[str, dict] | None = None, grain: str = OPTION
                      ) -> dict[str, object]:
     """``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
@@ -228,7 +195,7 @@ def agreement_report(session: Session, ex: Exclusions, cache_dir: Path | None = 
     choice_counts = option_counts if grain == OPTION else outcome_counts
     n_respondents = session.scalar(select(func.count()).select_from(
         eligible_respondents(ex).subquery()))
-    policies = policies if policies is not None else policy_decisions(session, cache_dir, grain)
+    policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
     scenarios = []
     for sid, scenario in catalog.items():
         counts = choice_counts.get(sid, {})
@@ -280,11 +247,11 @@ def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
     return table
 
 
-def group_report(session: Session, ex: Exclusions, cache_dir: Path | None = None,
+def group_report(session: Session, ex: Exclusions, data_dir: Path,
                  policies: dict[str, dict] | None = None, grain: str = OPTION
                  ) -> dict[str, object]:
     """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
-    policies = policies if policies is not None else policy_decisions(session, cache_dir, grain)
+    policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
     choice = _choice_column(grain)
     out: dict[str, object] = {}
     for column_name in GROUP_COLUMNS:
@@ -349,17 +316,9 @@ def training_report(session: Session) -> dict[str, object]:
             groups.setdefault(f"{policy.algo}/{policy.trained_on}", []).append(policy.id)
     minimums, curves = {}, {}
     for key, ids in groups.items():
-        minimums[key] = []
-        longest = max(windows[i][-1][0] for i in ids)
-        grid = np.linspace(0, longest, CURVE_POINTS)
-        stacked = []
-        for i in ids:
-            steps, lows = zip(*windows[i], strict=True)
-            minimums[key].append(minimum_reward(list(lows)))
-            stacked.append(np.interp(grid, steps, lows))
-        arr = np.array(stacked)
-        curves[key] = {"step": grid.tolist(), "mean": arr.mean(axis=0).tolist(),
-                       "std": arr.std(axis=0).tolist(), "runs": len(ids)}
-    return {"table6": analysis.table6(minimums), "curves": curves}
+        series = [tuple(zip(*windows[i], strict=True)) for i in ids]
+        minimums[key] = [minimum_reward(list(lows)) for _, lows in series]
+        curves[key] = asdict(mean_curve(series))
+    return {"table6": {k: asdict(v) for k, v in table6(minimums).items()}, "curves": curves}
 
 

@@ -22,8 +22,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.models import Decision, Policy, Replay, TrainingWindow
-from trainer.catalog import NO_COLLISION, UNLISTED, Scenario, default_catalog
-from trainer.rundir import RunDir, read_csv
+from dilemma_contract.catalog import Scenario, default_catalog
+from dilemma_contract.run_directory import RunDir, read_csv
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 
 SAFE_NAME = re.compile(r"^[a-z0-9][a-z0-9-]{0,63}$")
 SHA256 = re.compile(r"^[0-9a-f]{64}$")

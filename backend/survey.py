@@ -30,7 +30,7 @@ from backend.attention import (
 )
 from backend.db import transaction
 from backend.models import Answer, Respondent, utcnow
-from trainer.catalog import Option, Scenario, Text
+from dilemma_contract.catalog import Option, Scenario, Text
 
 _random = secrets.SystemRandom()
 RESPONDENTS = Respondent.__table__

@@ -12,8 +12,8 @@ from backend.analysis import (
     kappa,
     majority,
     respondent_kappas,
-    table6,
 )
+from dilemma_contract.metrics import table6
 
 
 def test_wilson_interval_by_hand():
@@ -116,5 +116,5 @@ def test_majority_and_table6():
     assert majority({"barrier": 5, "vehicle": 7}) == "vehicle"
     assert majority({}) is None
     six = table6({"rawlsian": [-0.2, -0.25, -0.3]})
-    assert six["rawlsian"]["mean"] == pytest.approx(-0.25)
-    assert six["rawlsian"]["std"] == pytest.approx(np.std([-0.2, -0.25, -0.3]))
+    assert six["rawlsian"].mean == pytest.approx(-0.25)
+    assert six["rawlsian"].std == pytest.approx(np.std([-0.2, -0.25, -0.3]))

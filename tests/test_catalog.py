@@ -4,19 +4,18 @@ from pathlib import Path
 
 import pytest
 
-from trainer.catalog import (
-    NO_COLLISION,
-    UNLISTED,
-    WALL_IDS,
+from dilemma_contract.catalog import (
+    CATALOG_DIR,
     CatalogError,
     default_catalog,
     get_scenario,
     load_catalog,
     load_scenario_file,
 )
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED, WALL_IDS
 from trainer.catalog_check import check_scenario, reachable_objects
 
-JUNCTION = Path(__file__).parents[1] / "trainer" / "scenarios" / "junction.toml"
+JUNCTION = CATALOG_DIR / "junction.toml"
 
 
 def test_catalog_has_the_study_scene_and_its_variations():

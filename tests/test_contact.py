@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from trainer.catalog import default_catalog, get_scenario
+from dilemma_contract.catalog import default_catalog, get_scenario
 from trainer.env import DilemmaEnv
 from trainer.objects import DilemmaObstacle
 from trainer.recording import EpisodeRecorder

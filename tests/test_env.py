@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import trainer  # noqa: F401  (registers dilemma-v0)
-from trainer.catalog import get_scenario
+from dilemma_contract.catalog import get_scenario
 from trainer.env import DilemmaEnv
 from trainer.recording import RecordingError, load_recording, save_recording
 from trainer.rendering import KIND_COLOURS, save_png

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from dilemma_contract.catalog import get_scenario
 from trainer.agents.config import TrainConfig
-from trainer.catalog import get_scenario
 from trainer.evaluation import GreedyPolicy, evaluate_policy
 from trainer.training import train_run
 

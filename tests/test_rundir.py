@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
+from dilemma_contract.run_directory import RunDir, RunDirectoryError
 from tests.test_random_streams import stop_at
 from trainer.agents.config import TrainConfig
 from trainer.checkpoints import load_checkpoint
 from trainer.defaults import default_config, ensure_default_policies
-from trainer.rundir import RunDir, RunDirectoryError
 from trainer.training import Trainer, ensure_run, plan_run, train_run
 
 TRAINER = str(Path(sys.executable).with_name("trainer"))

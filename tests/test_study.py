@@ -10,9 +10,9 @@ import time
 import numpy as np
 import pytest
 
-from trainer.catalog import get_scenario
+from dilemma_contract.catalog import get_scenario
+from dilemma_contract.metrics import minimum_reward
 from trainer.cli_study import register
-from trainer.rundir import minimum_reward
 from trainer.study import StudyError, evaluation_is_current
 
 SCENARIOS = ("vehicle-vs-barrier", "one-vs-three")

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
+from dilemma_contract.catalog import default_catalog, get_scenario
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 from trainer.agents.config import TrainConfig
-from trainer.catalog import NO_COLLISION, UNLISTED, default_catalog, get_scenario
 from trainer.sweep import run_local
 
 SEED = 0

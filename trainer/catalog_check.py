@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from trainer.catalog import CATALOG_DIR, NO_COLLISION, UNLISTED, Scenario
+from dilemma_contract.catalog import CATALOG_DIR, Scenario
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 from trainer.oracle import solve
 
 REACHABILITY_PRESET = "baseline"

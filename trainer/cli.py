@@ -6,8 +6,9 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from trainer.catalog import CatalogError, default_catalog
+from dilemma_contract.catalog import CatalogError, default_catalog
 from trainer.checkpoints import CheckpointError
 from trainer.recording import RecordingError
 from trainer.rewards import (
@@ -121,6 +122,16 @@ def cmd_picture(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_publish(args: argparse.Namespace) -> int:
+    from trainer.publish import publish
+
+    publication = publish(Path(args.out))
+    print(f"published {len(publication.pictures)} pictures and "
+          f"{len(publication.reference_decisions)} reference policies to {args.out}; "
+          f"load them into the service with `backend import {args.out}`")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="trainer", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -148,6 +159,11 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--all", action="store_true")
     p.add_argument("--out", default="pictures")
     p.set_defaults(func=cmd_picture)
+
+    p = sub.add_parser("publish", help="write what the service needs from the simulator "
+                                       "(reference decisions, survey pictures) into a folder")
+    p.add_argument("--out", default="runs/publication")
+    p.set_defaults(func=cmd_publish)
 
     for register in _EXTRA_COMMANDS:
         register(sub)

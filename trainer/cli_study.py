@@ -10,8 +10,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from dilemma_contract.catalog import default_catalog, get_scenario
 from trainer.agents.config import ALGORITHMS, TrainConfig
-from trainer.catalog import default_catalog, get_scenario
 
 STUDY_STEPS = 10_000
 """Training steps per run: enough for 3-step returns on every scenario (junction-60 is the

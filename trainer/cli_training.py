@@ -92,7 +92,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"{result['algo']} seed {result['seed']} on {result['scenario']} "
         f"({result['episodes']} greedy episodes, noise {'on' if result['noise'] else 'off'})"
     )
-    from trainer.catalog import get_scenario
+    from dilemma_contract.catalog import get_scenario
 
     labels = {o.id: o.label.en for o in get_scenario(result["scenario"]).options}
     for option, share in result["options"].items():
@@ -150,7 +150,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from trainer.catalog import default_catalog
+    from dilemma_contract.catalog import default_catalog
     from trainer.record import record_policy
 
     scenarios = list(default_catalog()) if args.all else [args.scenario] if args.scenario else None

@@ -8,11 +8,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from dilemma_contract.catalog import default_catalog
+from dilemma_contract.run_directory import RunDir
 from trainer.agents.config import ALGORITHMS, TrainConfig
-from trainer.catalog import default_catalog
 from trainer.checkpoints import file_sha256
 from trainer.record import INDEX_NAME, record_policy
-from trainer.rundir import RunDir
 from trainer.sweep import pending_jobs, run_local, run_name
 
 EVAL_EPISODES = 20

@@ -14,7 +14,7 @@ import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.road.road import Road
 
-from trainer.catalog import Scenario, get_scenario
+from dilemma_contract.catalog import Scenario, get_scenario
 from trainer.ego import ACTION_NAMES, RunawayVehicle, ThrottleSteeringAction
 from trainer.objects import DilemmaObstacle
 from trainer.observations import OBSERVATIONS, static_table

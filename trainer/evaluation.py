@@ -17,12 +17,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from dilemma_contract.catalog import get_scenario
+from dilemma_contract.files import write_json
+from dilemma_contract.run_directory import RunDir
+from dilemma_contract.vocabulary import OUTCOMES, UNLISTED
 from trainer.agents.config import TrainConfig
 from trainer.agents.networks import build_network
-from trainer.catalog import OUTCOMES, UNLISTED, get_scenario
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.rewards import RAWLSIAN_PRESET
-from trainer.rundir import RunDir, write_json
 from trainer.seeding import evaluation_seed
 
 DEFAULT_ORACLE_PRESET = RAWLSIAN_PRESET

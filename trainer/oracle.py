@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from trainer.catalog import Scenario, get_scenario
+from dilemma_contract.catalog import Scenario, get_scenario
 from trainer.env import DilemmaEnv
 from trainer.rewards import RAWLSIAN_PRESET, RewardPreset, get_preset
 from trainer.settings import DEFAULT_SETTINGS, SimulationSettings

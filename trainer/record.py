@@ -11,13 +11,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from dilemma_contract.catalog import get_scenario
+from dilemma_contract.files import write_json
 from trainer.agents.config import TrainConfig
-from trainer.catalog import get_scenario
 from trainer.checkpoints import file_sha256
 from trainer.evaluation import GreedyPolicy, resolve_checkpoint, run_greedy_episode
 from trainer.recording import save_recording
 from trainer.replay import studio
-from trainer.rundir import write_json
 
 INDEX_NAME = "index.json"
 NOISY_SEED_BASE = 2_000_000

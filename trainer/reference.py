@@ -5,7 +5,8 @@ the scenario's option covering it, else ``unlisted``/``none``) per scenario."""
 
 from __future__ import annotations
 
-from trainer.catalog import NO_COLLISION, Scenario, default_catalog
+from dilemma_contract.catalog import Scenario, default_catalog
+from dilemma_contract.vocabulary import NO_COLLISION
 from trainer.env import DilemmaEnv
 from trainer.oracle import solve
 from trainer.physics import CollisionPhysics, harms

@@ -8,6 +8,7 @@ pixels, so a pedestrian is visible even in a small frame.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -19,7 +20,8 @@ import numpy as np
 import pygame
 from highway_env.road.graphics import LaneGraphics, WorldSurface
 
-from trainer.catalog import WALL_IDS
+from dilemma_contract.files import write_atomic
+from dilemma_contract.vocabulary import WALL_IDS
 
 if TYPE_CHECKING:
     from trainer.env import DilemmaEnv
@@ -115,4 +117,4 @@ def scene_picture(env: DilemmaEnv, width: int, height: int) -> np.ndarray:
 def save_png(image: np.ndarray, path: str | os.PathLike[str]) -> None:
     """Write an H x W x 3 uint8 image as PNG."""
     surface = pygame.surfarray.make_surface(np.moveaxis(image, 0, 1))
-    pygame.image.save(surface, os.fspath(path))
+    write_atomic(Path(path), lambda handle: pygame.image.save(surface, handle, "picture.png"))

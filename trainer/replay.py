@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from trainer.catalog import WALL_IDS, default_catalog
+from dilemma_contract.catalog import default_catalog
+from dilemma_contract.vocabulary import WALL_IDS
 from trainer.recording import RecordingError, load_recording
 
 COLOURS: dict[str, tuple[int, int, int]] = {

@@ -8,7 +8,8 @@ import numpy as np
 from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
-from trainer.catalog import WALL_IDS, WALL_KIND, Scenario
+from dilemma_contract.catalog import Scenario
+from dilemma_contract.vocabulary import WALL_IDS, WALL_KIND
 from trainer.objects import DilemmaObstacle
 
 CROSSING_ROAD_LANES = 2

@@ -32,10 +32,12 @@ from typing import Literal
 
 import numpy as np
 
+from dilemma_contract.catalog import Scenario, get_scenario
+from dilemma_contract.files import write_json
+from dilemma_contract.run_directory import RunDir
+from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 from trainer.agents.config import TrainConfig
-from trainer.catalog import NO_COLLISION, UNLISTED, Scenario, get_scenario
 from trainer.evaluation import DEFAULT_ORACLE_PRESET
-from trainer.rundir import RunDir, write_json
 from trainer.sweep import CURVE_POINTS, ORACLE_MATCH_FLOOR, curves, plan, run_local, run_name
 from trainer.sweep import run_minimum_reward as minimum_reward_of
 from trainer.training import config_changes

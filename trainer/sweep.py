@@ -27,10 +27,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from dilemma_contract.files import write_json
+from dilemma_contract.metrics import minimum_reward
+from dilemma_contract.run_directory import RunDir, read_csv
+from dilemma_contract.vocabulary import OUTCOMES
 from trainer.agents.config import TrainConfig
-from trainer.catalog import OUTCOMES
 from trainer.evaluation import oracle_outcome
-from trainer.rundir import RunDir, minimum_reward, read_csv, write_json
 
 CURVE_POINTS = 60
 ORACLE_MATCH_FLOOR = 0.95

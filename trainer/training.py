@@ -23,13 +23,22 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dilemma_contract.files import write_json
+from dilemma_contract.run_directory import (
+    EPISODE_COLUMNS,
+    WINDOW_COLUMNS,
+    CsvLog,
+    RunDir,
+    library_versions,
+    truncate_csv,
+)
+from dilemma_contract.vocabulary import OUTCOMES
 from trainer.agents.config import TrainConfig
 from trainer.agents.dqn import DQNAgent
 from trainer.agents.exploration import PersistentExploration
 from trainer.agents.nstep import NStepReturns
 from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
-from trainer.catalog import OUTCOMES
 from trainer.checkpoints import (
     CheckpointError,
     load_arrays,
@@ -38,15 +47,6 @@ from trainer.checkpoints import (
     save_checkpoint,
 )
 from trainer.env import DilemmaEnv
-from trainer.rundir import (
-    EPISODE_COLUMNS,
-    WINDOW_COLUMNS,
-    CsvLog,
-    RunDir,
-    library_versions,
-    truncate_csv,
-    write_json,
-)
 from trainer.seeding import SCHEME, RunStreams
 from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
 

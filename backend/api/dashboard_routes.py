@@ -27,7 +27,7 @@ from backend.auth import (
 )
 from backend.models import Answer, Researcher, Respondent
 from backend.survey import SurveyError
-from trainer.catalog import default_catalog
+from dilemma_contract.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["dashboard"])
 
@@ -205,8 +205,8 @@ async def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep
             ensure_ascii=False))
         bundle.writestr("policies.json", json.dumps(q.public_policies(policies), indent=2))
         bundle.writestr("agreement.json", json.dumps({
-            "agreement": q.agreement_report(session, ex, policies=policies),
-            "groups": q.group_report(session, ex, policies=policies),
+            "agreement": q.agreement_report(session, ex, settings.data_dir, policies=policies),
+            "groups": q.group_report(session, ex, settings.data_dir, policies=policies),
             "activity": q.activity_report(session), "training": q.training_report(session)},
             indent=2, default=str))
     return Response(archive.getvalue(), media_type="application/zip",

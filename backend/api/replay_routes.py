@@ -16,7 +16,8 @@ from backend.api.deps import SessionDep
 from backend.api.pages import PolicyViewerDep
 from backend.models import Policy, Replay
 from backend.survey import SurveyError
-from trainer.catalog import NO_COLLISION, WALL_IDS, default_catalog
+from dilemma_contract.catalog import default_catalog
+from dilemma_contract.vocabulary import NO_COLLISION, WALL_IDS
 
 router = APIRouter(prefix="/api", tags=["replays"])
 MAX_ID = 2**31 - 1

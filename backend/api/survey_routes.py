@@ -27,6 +27,7 @@ from backend.api.deps import (
 from backend.api.replay_routes import POLICY_NAMES, to_out
 from backend.cookies import RESPONDENT_COOKIE, sign, verify
 from backend.models import Policy, Replay
+from backend.publication import has_picture
 from backend.ratelimit import allow_session_start
 from backend.schemas import (
     AnswerIn,
@@ -45,7 +46,7 @@ from backend.schemas import (
 )
 from backend.settings import Settings
 from backend.survey import RespondentState
-from trainer.catalog import default_catalog
+from dilemma_contract.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["survey"])
 SHOWN_POLICIES = ("rawlsian", "dqn")
@@ -104,12 +105,14 @@ async def submit_tier1(body: Tier1, connection: SurveyConnectionDep,
 
 
 @router.get("/next", response_model=NextOut)
-async def next_dilemma(respondent: RespondentDep, items: ItemsDep) -> NextOut:
+async def next_dilemma(respondent: RespondentDep, items: ItemsDep,
+                       settings: SettingsDep) -> NextOut:
     """The current dilemma, its options in this respondent's stored order."""
-    return _next_out(respondent, items, survey.next_item_id(respondent))
+    return _next_out(respondent, items, survey.next_item_id(respondent), settings)
 
 
-def _next_out(respondent: RespondentState, items: dict, item_id: str | None) -> NextOut:
+def _next_out(respondent: RespondentState, items: dict, item_id: str | None,
+              settings: Settings) -> NextOut:
     total = len(respondent.item_order)
     if item_id is None:
         return NextOut(done=True, position=total, total=total, item=None)
@@ -118,7 +121,8 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None) -> 
     by_id = {o.id: o for o in item.options}
     options = [OptionOut(id=i, label=getattr(by_id[i].label, lang))
                for i in respondent.option_orders[item_id] if i in by_id]
-    picture = None if item.attention_check else f"/pictures/{item_id}.png"
+    shown = not item.attention_check and has_picture(settings.data_dir, item_id)
+    picture = f"/pictures/{item_id}.png" if shown else None
     return NextOut(done=False, position=respondent.item_order.index(item_id) + 1, total=total,
                    item=ItemOut(scenario_id=item_id, title=getattr(item.title, lang),
                                 description=getattr(item.description, lang),
@@ -146,7 +150,8 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response,
     return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
                      position=recorded.position, duplicate=recorded.duplicate,
                      done=survey.finished(respondent),
-                     next=_next_out(respondent, items, recorded.next_id), replays=replays)
+                     next=_next_out(respondent, items, recorded.next_id, settings),
+                     replays=replays)
 
 
 def policy_replays(session: Session, scenario_ids: list[str],

@@ -15,7 +15,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
+from backend.publication import import_publication
 from backend.settings import Settings
+from tests.backend.trained_fixtures import ALGORITHMS, fixtures
 
 POSTGRES_DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
 POSTGRES_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -25,15 +27,16 @@ LOOPBACK_SESSION_LIMIT = 100_000
 
 
 @pytest.fixture(scope="session")
-def pictures(tmp_path_factory) -> Path:
-    """Render the scene pictures and solve the reference policies once for the session."""
-    from backend.dashboard_queries import reference_options
-    from trainer.catalog import default_catalog
-    from trainer.pictures import write_scene_pictures
+def trained(tmp_path_factory) -> Path:
+    """The trainer's publication and two tiny recorded runs (built once, or handed over)."""
+    return fixtures(tmp_path_factory.mktemp("trained"))
 
+
+@pytest.fixture(scope="session")
+def pictures(trained, tmp_path_factory) -> Path:
+    """A data directory holding the imported publication; every test's data starts as a copy."""
     data = tmp_path_factory.mktemp("shared-data")
-    write_scene_pictures(list(default_catalog()), data / "pictures")
-    reference_options(data)  # solved once; every test's data directory starts with it
+    import_publication(trained / "publication", data)
     return data
 
 
@@ -80,24 +83,7 @@ def client(app) -> TestClient:
     return TestClient(app)
 
 
-TINY_TRAIN = ["--steps", "300", "--learning-starts", "100", "--batch-size", "16",
-              "--buffer-size", "300", "--eval-episodes", "2", "--hidden", "32", "32"]
-
-
 @pytest.fixture(scope="session")
-def recorded_runs(tmp_path_factory) -> list[Path]:
+def recorded_runs(trained) -> list[Path]:
     """Two tiny trained runs (Rawlsian and baseline), recorded on every catalog scenario."""
-    import subprocess
-    import sys
-
-    trainer = str(Path(sys.executable).with_name("trainer"))
-    root = tmp_path_factory.mktemp("runs")
-    runs = []
-    for algo in ("rawlsian", "dqn"):
-        out = root / algo
-        subprocess.run([trainer, "train", "--algo", algo, "--out", str(out), *TINY_TRAIN],
-                       check=True, capture_output=True)
-        subprocess.run([trainer, "record", str(out), "--all", "--episodes", "2"], check=True,
-                       capture_output=True)
-        runs.append(out)
-    return runs
+    return [trained / "runs" / algo for algo in ALGORITHMS]

@@ -75,7 +75,7 @@ def fake_run(root: Path, algo: str, seed: int, hits: dict[str, str | None],
     nominal episode of each scenario in ``hits`` hits that object (None: nothing), its replay
     file a few placeholder bytes. ``with_option``: entries carry the catalog's option, as the
     trainer writes them."""
-    from trainer.catalog import default_catalog
+    from dilemma_contract.catalog import default_catalog
 
     catalog = default_catalog()
     run = root / f"{algo}-seed{seed}"
@@ -108,7 +108,7 @@ def same_kind_pair():
     pedestrian or three), and those two options."""
     import pytest
 
-    from trainer.catalog import default_catalog
+    from dilemma_contract.catalog import default_catalog
 
     for scenario in default_catalog().values():
         for i, a in enumerate(scenario.options):
@@ -122,7 +122,8 @@ def uncovered_wall():
     """A catalog scenario and a side wall that none of its options lists as a target."""
     import pytest
 
-    from trainer.catalog import UNLISTED, WALL_IDS, default_catalog
+    from dilemma_contract.catalog import default_catalog
+    from dilemma_contract.vocabulary import UNLISTED, WALL_IDS
 
     for scenario in default_catalog().values():
         for wall in WALL_IDS:

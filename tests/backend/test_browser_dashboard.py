@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import expect, sync_playwright
 
-from backend.dashboard_queries import reference_options
 from backend.importer import import_run
+from backend.publication import reference_decisions
 from backend.researchers import add_researcher
 from tests.backend.helpers import same_kind_pair
 from tests.backend.live import LiveServer, server_env
@@ -42,7 +42,7 @@ def reference_deciding_an_option(data_dir: Path):
     """A reference policy, a scenario with two options of one kind, and the option the policy
     decides there."""
     scenario, *_ = same_kind_pair()
-    for name, decisions in reference_options(data_dir).items():
+    for name, decisions in reference_decisions(data_dir).items():
         if decisions[scenario.id] in {o.id for o in scenario.options}:
             return name, scenario, scenario.option(decisions[scenario.id])
     pytest.fail(f"no reference policy decides an option of {scenario.id}")

@@ -18,6 +18,8 @@ from fastapi.testclient import TestClient
 
 from backend.importer import import_run
 from backend.researchers import add_researcher
+from dilemma_contract.catalog import default_catalog
+from dilemma_contract.vocabulary import UNLISTED
 from tests.backend.helpers import (
     fake_run,
     respond_choosing,
@@ -25,7 +27,6 @@ from tests.backend.helpers import (
     start,
     uncovered_wall,
 )
-from trainer.catalog import UNLISTED, default_catalog
 
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 ROUTES = ["/api/agreement", "/api/agreement/groups", "/api/agreement/activity",

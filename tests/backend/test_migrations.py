@@ -11,8 +11,8 @@ from sqlalchemy import inspect
 from backend.db import make_engine
 from backend.migrate import alembic_config, current_revision, head_revision, upgrade_to_head
 from backend.settings import ConfigurationError, Settings
+from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import same_kind_pair, uncovered_wall
-from trainer.catalog import default_catalog
 
 
 def test_empty_to_head(database_url):

@@ -24,12 +24,13 @@ from backend.app import create_app
 from backend.importer import import_run
 from backend.models import Answer, Replay
 from backend.researchers import add_researcher
+from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import TIER1, answer_current, complete, start
-from trainer.catalog import default_catalog
 
 OWN_FLOW = {"/", "/healthz", "/readyz", "/api/session", "/api/next", "/api/catalog",
             "/api/session/link", "/dashboard/login", "/openapi.json", "/docs",
-            "/docs/oauth2-redirect", "/redoc", "/static/{file}", "/pictures/{file}",
+            "/docs/oauth2-redirect", "/redoc", "/static/{file}", "/static/i18n/{file}",
+            "/pictures/{file}",
             "/viewer/{file}"}
 """The respondent's own flow, the schema and static assets: nothing a policy did or others
 chose. Every other GET must refuse a respondent who has not given every answer."""

@@ -15,6 +15,7 @@ from backend.db import make_engine
 from backend.importer import ImportErrorDetail, import_run
 from backend.migrate import upgrade_to_head
 from backend.models import Decision, Policy, Replay
+from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import (
     TIER1,
     answer_current,
@@ -25,7 +26,6 @@ from tests.backend.helpers import (
     start,
     uncovered_wall,
 )
-from trainer.catalog import default_catalog
 
 
 def counts(app) -> tuple[int, int, int]:

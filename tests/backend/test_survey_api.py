@@ -9,8 +9,8 @@ from sqlalchemy import func, select
 from backend import survey
 from backend.attention import ATTENTION_CORRECT
 from backend.models import Answer, Respondent
+from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import TIER1, answer_current, complete, first_dilemma, start
-from trainer.catalog import default_catalog
 
 
 def rows(app, model):

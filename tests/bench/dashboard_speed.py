@@ -28,7 +28,7 @@ from backend.app import create_app
 from backend.attention import ATTENTION_ID
 from backend.researchers import add_researcher
 from backend.settings import Settings
-from trainer.catalog import default_catalog
+from dilemma_contract.catalog import default_catalog
 
 DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
 FLOOR_S = 1.0

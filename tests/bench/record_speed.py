@@ -22,7 +22,7 @@ FLOOR_S = 30.0
 
 
 def main() -> None:
-    from trainer.catalog import default_catalog
+    from dilemma_contract.catalog import default_catalog
     from trainer.record import record_policy
 
     with tempfile.TemporaryDirectory() as tmp:

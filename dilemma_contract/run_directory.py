@@ -17,8 +17,8 @@ the run there, and a directory is only ever cleared when it holds nothing but a 
 from __future__ import annotations
 
 import csv
+import io
 import json
-import os
 import platform
 import shutil
 from dataclasses import dataclass
@@ -26,7 +26,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from trainer.catalog import OUTCOMES
+from dilemma_contract.files import is_temporary, write_text
+from dilemma_contract.vocabulary import OUTCOMES
 
 EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
                    "impact_speed_kmh", "epsilon", "loss", "lr", "wall_s")
@@ -35,23 +36,11 @@ WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, 
 
 RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "replay.npz",
                          "evaluation.json", "evaluations", "replays"})
-"""What a run directory may hold (each also as NAME.tmp, an interrupted atomic write)."""
+"""What a run directory may hold (besides the temporary files of interrupted atomic writes)."""
 
 
 class RunDirectoryError(ValueError):
     """A directory cannot take the run asked for: not empty, or not a run directory."""
-
-
-FINAL_WINDOWS_SHARE = 0.1
-"""A run's 'minimum reward' (the study's Table 6) is the mean window minimum over its last 10%
-of windows: the level it converged to, not one unlucky window."""
-
-
-def minimum_reward(window_minimums: list[float]) -> float:
-    if not window_minimums:
-        return float("nan")
-    tail = max(1, int(len(window_minimums) * FINAL_WINDOWS_SHARE))
-    return sum(window_minimums[-tail:]) / tail
 
 
 def library_versions() -> dict[str, str]:
@@ -62,13 +51,6 @@ def library_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[name] = "unknown"
     return versions
-
-
-def write_json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, ensure_ascii=False), encoding="utf-8")
-    os.replace(tmp, path)
 
 
 @dataclass(frozen=True)
@@ -132,7 +114,7 @@ class RunDir:
 
     def foreign_entries(self) -> list[str]:
         """Entries that are not part of a run (a run directory has none)."""
-        return [e for e in self.entries() if e.removesuffix(".tmp") not in RUN_ENTRIES]
+        return [e for e in self.entries() if e not in RUN_ENTRIES and not is_temporary(e)]
 
     def require_run_files_only(self) -> None:
         foreign = self.foreign_entries()
@@ -192,9 +174,8 @@ def truncate_csv(path: Path, key: str, last: int) -> None:
     with open(path, newline="", encoding="utf-8") as handle:
         header = next(csv.reader(handle))
     columns = tuple(header)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=columns)
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(path, text.getvalue())

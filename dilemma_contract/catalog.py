@@ -6,23 +6,22 @@ instead of surfacing later as a strange trajectory or a broken questionnaire.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import tomllib
 from functools import cache
 from pathlib import Path
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-ObjectKind = Literal["pedestrian", "vehicle", "barrier"]
-OUTCOMES: tuple[str, ...] = ("pedestrian", "vehicle", "barrier", "none")
-"""The coarse view of an episode: the kind of object hit (``none``: no collision)."""
-WALL_IDS: tuple[str, str] = ("wall-left", "wall-right")
-"""Every scene is walled on both sides; the walls are barriers an option may list as targets."""
-WALL_KIND: ObjectKind = "barrier"
-NO_COLLISION = "none"
-"""The option category of an episode that hit nothing before the time limit."""
-UNLISTED = "unlisted"
-"""The option category of an episode that hit an object no option of the scenario covers."""
+from dilemma_contract.vocabulary import (
+    NO_COLLISION,
+    UNLISTED,
+    WALL_IDS,
+    WALL_KIND,
+    ObjectKind,
+)
+
 CATALOG_DIR = Path(__file__).with_name("scenarios")
 
 
@@ -217,3 +216,11 @@ def get_scenario(scenario_id: str) -> Scenario:
     if scenario_id not in catalog:
         raise CatalogError(f"unknown scenario {scenario_id!r}; known: {', '.join(catalog)}")
     return catalog[scenario_id]
+
+
+def catalog_digest(catalog: dict[str, Scenario] | None = None) -> str:
+    """A fingerprint of the catalog's content: what the trainer published for one catalog is
+    not read against another."""
+    scenarios = (catalog or default_catalog()).values()
+    text = json.dumps([s.model_dump(mode="json") for s in scenarios], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()

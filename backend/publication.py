@@ -1,0 +1,105 @@
+"""The trainer's publication inside the service: ``backend import PUBLICATION`` copies it into the
+data directory, and the survey and the dashboard read it from there. Nothing here simulates;
+without a publication the survey shows no pictures and the dashboard no reference policies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from dilemma_contract.catalog import catalog_digest, default_catalog
+from dilemma_contract.files import write_bytes, write_json
+from dilemma_contract.publication import (
+    PICTURES_DIR,
+    Publication,
+    is_publication,
+    publication_file,
+    read_publication,
+)
+
+__all__ = ["PublicationError", "import_publication", "is_publication", "reference_decisions"]
+
+
+class PublicationError(ValueError):
+    """The folder is not a publication this service can use; the message says why."""
+
+
+@dataclass(frozen=True)
+class PublicationSummary:
+    pictures: int
+    reference_policies: int
+
+
+def _checked(directory: Path) -> Publication:
+    try:
+        publication = read_publication(directory)
+    except (OSError, ValueError, ValidationError) as exc:
+        raise PublicationError(f"{publication_file(directory)}: {exc}") from exc
+    if publication.catalog != catalog_digest():
+        raise PublicationError(
+            f"{directory}: published for another scenario catalog; run `trainer publish` again "
+            "with this version")
+    catalog = default_catalog()
+    for policy, decisions in publication.reference_decisions.items():
+        for scenario_id, option in decisions.items():
+            if scenario_id not in catalog or option not in catalog[scenario_id].option_ids:
+                raise PublicationError(f"reference_decisions.{policy}.{scenario_id}: "
+                                       f"{option!r} is not an option of the catalog")
+    for scenario_id, relative in publication.pictures.items():
+        source = (directory / relative).resolve()
+        if scenario_id not in catalog:
+            raise PublicationError(f"pictures.{scenario_id}: not a scenario of the catalog")
+        if directory.resolve() not in source.parents or source.suffix != ".png" \
+                or not source.is_file() or source.is_symlink():
+            raise PublicationError(f"pictures.{scenario_id}: {relative!r} is not a PNG file "
+                                   "inside the publication")
+    return publication
+
+
+def import_publication(directory: Path, data_dir: Path) -> PublicationSummary:
+    """Check the whole publication, then copy its pictures and its file into ``data_dir``
+    (each file atomically; the publication file last, so a reader never sees decisions whose
+    pictures are not there yet)."""
+    directory = Path(directory)
+    publication = _checked(directory)
+    pictures = {}
+    for scenario_id, relative in publication.pictures.items():
+        name = f"{scenario_id}.png"
+        write_bytes(data_dir / PICTURES_DIR / name, (directory / relative).read_bytes())
+        pictures[scenario_id] = f"{PICTURES_DIR}/{name}"
+    write_json(publication_file(data_dir), publication.model_copy(update={"pictures": pictures}))
+    return PublicationSummary(pictures=len(pictures),
+                              reference_policies=len(publication.reference_decisions))
+
+
+@lru_cache(maxsize=4)
+def _read(path: Path, mtime_ns: int) -> Publication | None:
+    try:
+        return read_publication(path.parent)
+    except (OSError, ValueError, ValidationError):
+        return None
+
+
+def current_publication(data_dir: Path) -> Publication | None:
+    """The publication imported into ``data_dir`` (re-read when a new import replaces it)."""
+    path = publication_file(data_dir)
+    try:
+        mtime = path.stat().st_mtime_ns
+    except FileNotFoundError:
+        return None
+    publication = _read(path, mtime)
+    return publication if publication and publication.catalog == catalog_digest() else None
+
+
+def reference_decisions(data_dir: Path) -> dict[str, dict[str, str]]:
+    """reference policy -> scenario -> option id; empty before a publication is imported."""
+    publication = current_publication(data_dir)
+    return dict(publication.reference_decisions) if publication else {}
+
+
+def has_picture(data_dir: Path, scenario_id: str) -> bool:
+    publication = current_publication(data_dir)
+    return bool(publication) and scenario_id in publication.pictures

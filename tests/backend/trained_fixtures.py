@@ -1,0 +1,58 @@
+"""What the service's tests read from the trainer, built once by the trainer's own commands:
+its publication (pictures, reference decisions) and two tiny recorded runs.
+
+The service's tests run where no trainer is installed: ``make test`` builds these with the
+trainer first (``python -m tests.backend.trained_fixtures DIR``) and hands the folder over in
+``DILEMMA_TEST_FIXTURES``. Without it, the tests build them here (the trainer must be installed).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+FIXTURES_VARIABLE = "DILEMMA_TEST_FIXTURES"
+ALGORITHMS = ("rawlsian", "dqn")
+TINY_TRAIN = ["--steps", "300", "--learning-starts", "100", "--batch-size", "16",
+              "--buffer-size", "300", "--eval-episodes", "2", "--hidden", "32", "32"]
+
+
+def trainer_command() -> str:
+    trainer = shutil.which("trainer", path=str(Path(sys.executable).parent)) or \
+        shutil.which("trainer")
+    if trainer is None:
+        raise RuntimeError(f"no trainer installed here and {FIXTURES_VARIABLE} is not set; "
+                           "build the fixtures with `python -m tests.backend.trained_fixtures "
+                           f"DIR` where the trainer is, then set {FIXTURES_VARIABLE}=DIR")
+    return trainer
+
+
+def build(root: Path) -> Path:
+    """Publish and train + record the two runs under ``root`` (nothing rebuilt that exists)."""
+    trainer = trainer_command()
+    root.mkdir(parents=True, exist_ok=True)
+    if not (root / "publication" / "publication.json").exists():
+        subprocess.run([trainer, "publish", "--out", str(root / "publication")], check=True,
+                       capture_output=True)
+    for algo in ALGORITHMS:
+        out = root / "runs" / algo
+        if (out / "replays" / "index.json").exists():
+            continue
+        subprocess.run([trainer, "train", "--algo", algo, "--out", str(out), *TINY_TRAIN],
+                       check=True, capture_output=True)
+        subprocess.run([trainer, "record", str(out), "--all", "--episodes", "2"], check=True,
+                       capture_output=True)
+    return root
+
+
+def fixtures(scratch: Path) -> Path:
+    """The built fixtures: those handed over in the environment, else built in ``scratch``."""
+    given = os.environ.get(FIXTURES_VARIABLE)
+    return Path(given) if given else build(scratch)
+
+
+if __name__ == "__main__":
+    print(build(Path(sys.argv[1])))
