@@ -4,6 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 RUN_STAMP := $(VENV)/.installed-run
 TEST_STAMP := $(VENV)/.installed-test
+# The service's tests run in a venv of their own that holds no trainer dependency (no torch,
+# gymnasium or highway-env): proof that the service runs without the simulator.
+SERVICE_VENV := .venv-service
+SERVICE_BIN := $(SERVICE_VENV)/bin
+SERVICE_STAMP := $(SERVICE_VENV)/.installed
+FIXTURES := runs/test-fixtures
 RUN_DIR ?= runs/quickstart
 
 CHROMIUM := /usr/bin/chromium
@@ -13,7 +19,7 @@ CHROMIUM := /usr/bin/chromium
 $(RUN_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -e '.[trainer,service]'
 	touch $@
 
 $(TEST_STAMP): pyproject.toml
@@ -21,6 +27,12 @@ $(TEST_STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(RUN_STAMP)
+
+$(SERVICE_STAMP): pyproject.toml
+	test -x $(SERVICE_BIN)/python || $(PYTHON) -m venv $(SERVICE_VENV)
+	$(SERVICE_BIN)/python -m pip install --quiet --upgrade pip
+	$(SERVICE_BIN)/python -m pip install --quiet -e '.[service,service-test]'
+	touch $@
 
 run: $(RUN_STAMP)
 	$(BIN)/trainer defaults --out runs/default
@@ -36,12 +48,16 @@ $(CHROMIUM):
 	DEBIAN_FRONTEND=noninteractive apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
 
-test: $(TEST_STAMP) $(CHROMIUM)
+test: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest
+	$(BIN)/lint-imports
+	rm -rf $(FIXTURES)
+	$(BIN)/python -m tests.backend.trained_fixtures $(FIXTURES)
+	$(BIN)/python -m pytest --ignore=tests/backend
+	DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) $(SERVICE_BIN)/python -m pytest tests/backend
 
 bench: $(TEST_STAMP)
 	for b in tests/bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(SERVICE_VENV) runs .pytest_cache .ruff_cache

@@ -41,7 +41,7 @@ def write_text(path: Path, text: str) -> None:
 def write_json(path: Path, data: Any) -> None:
     """``data`` (plain JSON values, or a pydantic model) as indented UTF-8 JSON."""
     if isinstance(data, BaseModel):
-        text = data.model_dump_json(indent=2)
+        text = data.model_dump_json(indent=2, by_alias=True)
     else:
         text = json.dumps(data, indent=2, ensure_ascii=False)
     write_text(path, text)
