@@ -54,7 +54,7 @@ test: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 	rm -rf $(FIXTURES)
 	$(BIN)/python -m tests.backend.trained_fixtures $(FIXTURES)
 	$(BIN)/python -m pytest --ignore=tests/backend
-	DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) $(SERVICE_BIN)/python -m pytest tests/backend
+	SERVICE_ONLY=1 DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) $(SERVICE_BIN)/python -m pytest tests/backend
 
 bench: $(TEST_STAMP)
 	for b in tests/bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

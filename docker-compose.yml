@@ -1,5 +1,5 @@
-# PostgreSQL, the service (migrates, then serves with several workers) and a one-shot job that
-# trains, records and imports the default policies. Secrets must be set: compose refuses to start
+# PostgreSQL, the service (migrates, then serves with several workers; its image holds no trainer)
+# and a one-shot job that trains, records, publishes and imports the default policies. Secrets must be set: compose refuses to start
 # without them (POSTGRES_PASSWORD, SECRET_KEY).
 services:
   db:
@@ -17,7 +17,7 @@ services:
       retries: 20
 
   trainer:
-    build: .
+    build: {context: ., target: trainer}
     command: ["sh", "-c", "trainer defaults --out /runs/default && trainer publish --out /runs/publication && backend import /runs/publication /runs/default/*/*-seed0"]
     environment: &service-env
       ENVIRONMENT: production
@@ -33,7 +33,7 @@ services:
     restart: "no"
 
   app:
-    build: .
+    build: {context: ., target: service}
     command: ["backend", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "${WORKERS:-2}"]
     environment:
       <<: *service-env

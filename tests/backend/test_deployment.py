@@ -38,10 +38,32 @@ def test_required_secrets_fail_loudly_when_unset():
     assert env["ENVIRONMENT"] == "production"
 
 
-def test_dockerfile_installs_the_cpu_torch_and_serves():
-    dockerfile = (ROOT / "Dockerfile").read_text()
-    assert "torch==2.13.0" in dockerfile and "/whl/cpu" in dockerfile
-    assert 'CMD ["backend", "serve"]' in dockerfile and "USER dilemma" in dockerfile
+def _stages() -> dict[str, str]:
+    """The Dockerfile's build stages by name: ``FROM ... AS name`` up to the next ``FROM``."""
+    stages, name = {}, None
+    for line in (ROOT / "Dockerfile").read_text().splitlines():
+        if line.startswith("FROM "):
+            name = line.split(" AS ")[-1].strip()
+            stages[name] = ""
+        if name:
+            stages[name] += line + "\n"
+    return stages
+
+
+def test_the_service_image_holds_no_trainer_and_defaults_to_production():
+    service = _stages()["service"]
+    assert "torch" not in service and "COPY trainer" not in service
+    assert "'.[service]'" in service and "ENVIRONMENT=production" in service
+    assert 'CMD ["backend", "serve"]' in service and "USER dilemma" in service
+    targets = {name: s["build"]["target"] for name, s in compose()["services"].items()
+               if "build" in s}
+    assert targets == {"app": "service", "trainer": "trainer"}
+
+
+def test_the_trainer_image_installs_the_cpu_torch():
+    trainer = _stages()["trainer"]
+    assert trainer.startswith("FROM service AS trainer")
+    assert "torch==2.13.0" in trainer and "/whl/cpu" in trainer and "USER dilemma" in trainer
 
 
 def test_production_without_a_secret_refuses_to_start(tmp_path):
