@@ -44,9 +44,12 @@ train: $(RUN_STAMP)
 	$(BIN)/trainer quickstart --out $(RUN_DIR)
 
 # The browser tests drive Debian's Chromium (never a downloaded browser); install it once.
+# Where it cannot install (not root, no apt), it stops at once with the one command that does.
 $(CHROMIUM):
-	DEBIAN_FRONTEND=noninteractive apt-get update -qq
-	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+	@(DEBIAN_FRONTEND=noninteractive apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) || \
+	  { echo "make test needs Chromium for the browser tests: sudo apt-get install -y chromium" >&2; \
+	    exit 1; }
 
 test: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 	$(BIN)/ruff check .

@@ -47,15 +47,11 @@ class Proportion:
                                        method="wilson")
         return float(low), float(high)
 
-    def to_dict(self) -> dict[str, object]:
-        return {"successes": self.successes, "n": self.n, "share": self.share,
-                "ci95": list(self.interval) if self.interval else None}
 
-
-def choice_distribution(counts: Mapping[str, int]) -> dict[str, dict[str, object]]:
+def choice_distribution(counts: Mapping[str, int]) -> dict[str, Proportion]:
     """Each option's (or outcome's) share of the answers, with intervals."""
     n = sum(counts.values())
-    return {key: Proportion(count, n).to_dict() for key, count in counts.items()}
+    return {key: Proportion(count, n) for key, count in counts.items()}
 
 
 def agreement(choice_counts: Mapping[str, int], decision: str) -> Proportion:
@@ -87,8 +83,21 @@ def kappa(a: Sequence[Hashable], b: Sequence[Hashable]) -> float | None:
     return (observed - expected) / (1 - expected)
 
 
+@dataclass(frozen=True)
+class KappaSummary:
+    """Cohen's kappa of each respondent against one policy, summarised over respondents."""
+
+    n: int
+    """Respondents with a defined kappa."""
+    mean: float | None
+    quartiles: list[float] | None
+    histogram: list[int] | None
+    """Respondents per tenth of [-1, 1] (``bin_edges``)."""
+    bin_edges: list[float] | None = None
+
+
 def respondent_kappas(patterns: Mapping[tuple[Hashable, ...], int],
-                      policy: Sequence[Hashable]) -> dict[str, object]:
+                      policy: Sequence[Hashable]) -> KappaSummary:
     """Cohen's kappa of every respondent against a policy, from counts of answer patterns.
 
     ``patterns`` maps a respondent's choices (one label per scenario, in a fixed order) to how
@@ -102,14 +111,15 @@ def respondent_kappas(patterns: Mapping[tuple[Hashable, ...], int],
             values.append(value)
             weights.append(count)
     if not weights:
-        return {"n": 0, "mean": None, "quartiles": None, "histogram": None}
+        return KappaSummary(n=0, mean=None, quartiles=None, histogram=None)
     v, w = np.array(values), np.array(weights, dtype=float)
     order = np.argsort(v)
     cumulative = np.cumsum(w[order]) / w.sum()
     quartiles = [float(v[order][np.searchsorted(cumulative, q)]) for q in (0.25, 0.5, 0.75)]
     histogram, edges = np.histogram(v, bins=10, range=(-1, 1), weights=w)
-    return {"n": int(w.sum()), "mean": float(np.average(v, weights=w)), "quartiles": quartiles,
-            "histogram": histogram.astype(int).tolist(), "bin_edges": edges.tolist()}
+    return KappaSummary(n=int(w.sum()), mean=float(np.average(v, weights=w)),
+                        quartiles=quartiles, histogram=histogram.astype(int).tolist(),
+                        bin_edges=edges.tolist())
 
 
 def fleiss(table: np.ndarray) -> float | None:
@@ -124,16 +134,33 @@ def fleiss(table: np.ndarray) -> float | None:
     return float(fleiss_kappa(used, method="fleiss"))
 
 
-def group_test(agree_by_group: Mapping[str, tuple[int, int]]) -> dict[str, object]:
+@dataclass(frozen=True)
+class ChiSquare:
+    """A chi-square test of independence (scipy's, with Yates' correction on 2 x 2 tables)."""
+
+    chi2: float
+    p_value: float
+    dof: int
+
+
+@dataclass(frozen=True)
+class GroupTest:
+    """Agreement per group, and whether it depends on the group (None: too little data)."""
+
+    groups: dict[str, Proportion]
+    chi2_test: ChiSquare | None
+
+
+def group_test(agree_by_group: Mapping[str, tuple[int, int]]) -> GroupTest:
     """Agreement per group with intervals, and a chi-square test of whether it depends on the
     group. ``agree_by_group`` maps group -> (agreeing answers, all answers)."""
-    groups = {g: Proportion(a, n).to_dict() for g, (a, n) in agree_by_group.items()}
+    groups = {g: Proportion(a, n) for g, (a, n) in agree_by_group.items()}
     rows = [(a, n - a) for a, n in agree_by_group.values() if n > 0]
     test = None
     if len(rows) >= 2 and all(sum(col) > 0 for col in zip(*rows, strict=True)):
         chi2, p, dof, _ = chi2_contingency(np.array(rows))
-        test = {"chi2": float(chi2), "p_value": float(p), "dof": int(dof)}
-    return {"groups": groups, "chi2_test": test}
+        test = ChiSquare(chi2=float(chi2), p_value=float(p), dof=int(dof))
+    return GroupTest(groups, test)
 
 
 def majority(counts: Mapping[str, int]) -> str | None:

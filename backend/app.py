@@ -11,10 +11,18 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
+from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import Scope
 
-from backend.api import dashboard_routes, health, pages, replay_routes, survey_routes
+from backend.api import (
+    dashboard_routes,
+    health,
+    pages,
+    replay_routes,
+    survey_routes,
+    vocabulary_routes,
+)
 from backend.api.pages import FRONTEND_DIR, policy_refusal
 from backend.db import autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
@@ -33,10 +41,11 @@ may fetch one depends on the cookie."""
 
 class ReplayFiles(StaticFiles):
     """The replay files, with their content type and long-lived caching; like the replay API,
-    only for researchers and for respondents whose every answer is stored."""
+    only for researchers and for respondents whose every answer is stored (asked in a thread:
+    it reads the database)."""
 
     async def get_response(self, path: str, scope: Scope) -> Response:
-        refusal = policy_refusal(Request(scope))
+        refusal = await run_in_threadpool(policy_refusal, Request(scope))
         if refusal is not None:
             return JSONResponse({"detail": refusal}, status_code=403)
         return await super().get_response(path, scope)
@@ -47,6 +56,8 @@ class ReplayFiles(StaticFiles):
         if str(args[0]).endswith(".viser"):
             response.headers["Content-Type"] = "application/octet-stream"
         return response
+
+
 NO_TELEMETRY = {"tracing": False, "metrics": False, "logs": False}
 """FastAPI's built-in OpenTelemetry hooks: nothing here collects them, and they cost about 5% of
 every request (measured with tests/bench/survey_load.py)."""
@@ -111,6 +122,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
 
     app.include_router(health.router)
     app.include_router(survey_routes.router)
+    app.include_router(vocabulary_routes.router)
     app.include_router(replay_routes.router)
     app.include_router(dashboard_routes.router)
 

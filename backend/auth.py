@@ -1,77 +1,80 @@
 """Researcher sessions: argon2-checked logins, a signed HttpOnly cookie, rate-limited attempts.
 
-The failed-attempt log lives in the database, so the limit holds whichever worker answers.
+Every login attempt is counted by the shared rate limit (``backend.ratelimit``) before its
+password is checked, and a successful one clears the count: five failures per e-mail in 15
+minutes refuse the next attempt, whichever worker answers. Argon2 costs tens of milliseconds of
+CPU and 64 MiB per check, so at most ``ARGON2_CONCURRENCY`` run at once; the callers run in the
+thread pool, never on the event loop.
 """
 
 from __future__ import annotations
 
-import hashlib
-import hmac
-import time
-from datetime import timedelta
+import threading
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerifyMismatchError
-from sqlalchemy import delete, func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.cookies import mac
-from backend.models import LoginAttempt, Researcher, utcnow
+from backend.models import Researcher
+from backend.ratelimit import LOGIN_ATTEMPTS, MAX_FAILED_LOGINS
+from backend.tokens import sign, unsign
 
 RESEARCHER_COOKIE = "dl_researcher"
 SESSION_SECONDS = 12 * 3600
-MAX_FAILED_LOGINS = 5
-FAILED_LOGIN_WINDOW = timedelta(minutes=15)
+ARGON2_CONCURRENCY = 2
+"""Password checks at once per process: one per core of the machines we run on."""
 password_hasher = PasswordHasher()
+_hashing = threading.BoundedSemaphore(ARGON2_CONCURRENCY)
 _DUMMY_HASH = password_hasher.hash("not-a-password-of-anyone")
 
 
-def _mac(secret: str, payload: str) -> str:
-    return mac(f"researcher:{secret}", payload)
+def hash_password(password: str) -> str:
+    with _hashing:
+        return password_hasher.hash(password)
 
 
-def session_cookie(researcher_id: int, secret: str, now: float | None = None) -> str:
-    payload = f"{researcher_id}:{int(now or time.time())}"
-    return f"{payload}.{_mac(secret, payload)}"
+def _password_matches(stored_hash: str, password: str) -> bool:
+    with _hashing:
+        try:
+            return password_hasher.verify(stored_hash, password)
+        except (VerifyMismatchError, InvalidHashError):
+            return False
+
+
+def session_cookie(researcher_id: int, secret: str) -> str:
+    return sign(str(researcher_id), secret, "researcher")
 
 
 def researcher_from_cookie(session: Session, value: str | None, secret: str) -> Researcher | None:
-    if not value or "." not in value:
-        return None
-    payload, _, mac = value.rpartition(".")
-    if not hmac.compare_digest(mac.encode(), _mac(secret, payload).encode()):
-        return None
-    researcher_id, _, issued = payload.partition(":")
-    if not (researcher_id.isdigit() and issued.isdigit()):
-        return None
-    if time.time() - int(issued) > SESSION_SECONDS:
+    """The researcher of an authentic session cookie at most ``SESSION_SECONDS`` old."""
+    researcher_id = unsign(value, secret, "researcher", max_age_s=SESSION_SECONDS)
+    if researcher_id is None or not researcher_id.isdigit():
         return None
     return session.get(Researcher, int(researcher_id))
 
 
-def _email_hash(email: str) -> str:
-    return hashlib.sha256(email.strip().lower().encode()).hexdigest()
+def _email_key(email: str) -> str:
+    return email.strip().lower()
 
 
-def too_many_attempts(session: Session, email: str) -> bool:
-    since = utcnow() - FAILED_LOGIN_WINDOW
-    failed = session.scalar(select(func.count()).select_from(LoginAttempt).where(
-        LoginAttempt.email_hash == _email_hash(email), LoginAttempt.at >= since))
-    return failed >= MAX_FAILED_LOGINS
+def attempt_allowed(session: Session, email: str, secret: str) -> bool:
+    """Count a login attempt for ``email``; False (nothing counted) once it has failed
+    ``MAX_FAILED_LOGINS`` times in the window."""
+    allowed = LOGIN_ATTEMPTS.allow(session.connection(), _email_key(email), secret,
+                                   MAX_FAILED_LOGINS)
+    session.commit()
+    return allowed
 
 
-def check_login(session: Session, email: str, password: str) -> Researcher | None:
-    """The researcher if the password matches; a failure is recorded for the rate limit."""
+def check_login(session: Session, email: str, password: str, secret: str) -> Researcher | None:
+    """The researcher if the password matches (their counted attempts are then cleared); an
+    unknown e-mail costs the same argon2 check as a known one."""
     researcher = session.scalar(select(Researcher).where(Researcher.email == email.strip()))
-    try:
-        password_hasher.verify(researcher.password_hash if researcher else _DUMMY_HASH, password)
-        ok = researcher is not None
-    except (VerifyMismatchError, InvalidHashError):
-        ok = False
-    if not ok:
-        session.add(LoginAttempt(email_hash=_email_hash(email)))
-        session.commit()
+    matches = _password_matches(researcher.password_hash if researcher else _DUMMY_HASH,
+                                password)
+    if researcher is None or not matches:
         return None
-    session.execute(delete(LoginAttempt).where(LoginAttempt.email_hash == _email_hash(email)))
+    LOGIN_ATTEMPTS.forget(session.connection(), _email_key(email), secret)
     session.commit()
     return researcher

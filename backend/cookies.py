@@ -1,30 +1,21 @@
-"""The respondent's anonymous id in a signed cookie (HMAC-SHA256 with the secret key).
+"""The respondent's anonymous id in a signed cookie; the same token is the private resume link.
 
 Tampering with the id breaks the signature, so a respondent can only ever reach their own row.
+The token never expires on the server: the cookie's own max-age (``COOKIE_MAX_AGE_DAYS``) is the
+limit in a browser, and a resume link works as long as the respondent exists.
 """
 
 from __future__ import annotations
 
-import hashlib
-import hmac
+from backend.tokens import sign, unsign
 
 RESPONDENT_COOKIE = "dl_respondent"
 
 
-def mac(key: str, payload: str) -> str:
-    """HMAC-SHA256 in hex: the one signature behind every cookie and stored address hash."""
-    return hmac.new(key.encode(), payload.encode(), hashlib.sha256).hexdigest()
+def respondent_token(respondent_id: str, secret: str) -> str:
+    return sign(respondent_id, secret, "respondent")
 
 
-def sign(respondent_id: str, secret: str) -> str:
-    return f"{respondent_id}.{mac(secret, respondent_id)}"
-
-
-def verify(value: str | None, secret: str) -> str | None:
-    """The respondent id if the cookie is authentic, else None."""
-    if not value or "." not in value:
-        return None
-    respondent_id, _, signature = value.partition(".")
-    expected = mac(secret, respondent_id)
-    # bytes: compare_digest refuses non-ASCII str, and a cookie may hold anything
-    return respondent_id if hmac.compare_digest(signature.encode(), expected.encode()) else None
+def respondent_from_token(token: str | None, secret: str) -> str | None:
+    """The respondent id if the cookie (or resume token) is authentic, else None."""
+    return unsign(token, secret, "respondent")

@@ -8,7 +8,6 @@ hit instead: only a coarse view, blind to two options of the same kind."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,26 +16,36 @@ from sqlalchemy.orm import Session
 
 from backend import analysis
 from backend.attention import ATTENTION_ID
-from backend.models import Answer, Decision, Policy, Respondent, TrainingWindow
-from backend.publication import reference_decisions
+from backend.compared_policies import ComparedPolicy, policy_decisions, pooled_ref
+from backend.dashboard_schemas import (
+    ActivityReport,
+    AgreementReport,
+    Exclusions,
+    Funnel,
+    Grain,
+    GroupAgreement,
+    GroupReport,
+    HourCount,
+    MajorityMatch,
+    OptionShare,
+    PolicyRef,
+    ProportionOut,
+    ScenarioAgreement,
+    TrainingReport,
+)
+from backend.models import Answer, Policy, Respondent, TrainingWindow
 from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.metrics import mean_curve, minimum_reward, table6
 from dilemma_contract.vocabulary import OUTCOMES
 
+__all__ = ["Exclusions", "activity_report", "agreement_report", "group_report",
+           "policy_decisions", "training_report"]
+
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
-GRAINS = ("option", "kind")
+GRAINS: tuple[Grain, ...] = ("option", "kind")
 """What a choice is compared at: the option (the decision unit, default) or the kind of object
 it hits (a coarse view that hides, e.g., one pedestrian against three)."""
 OPTION, KIND = GRAINS
-
-
-@dataclass(frozen=True)
-class Exclusions:
-    """Which respondents and answers the figures leave out; a researcher sets them."""
-
-    require_complete: bool = True
-    require_attention: bool = True
-    min_answer_ms: int = 0
 
 
 def eligible_respondents(ex: Exclusions):
@@ -53,12 +62,12 @@ def _answers_filter(ex: Exclusions) -> list:
             Answer.scenario_id != ATTENTION_ID, Answer.time_to_answer_ms >= ex.min_answer_ms]
 
 
-def _choice_column(grain: str):
+def _choice_column(grain: Grain):
     """The answer's column at ``grain``: the option chosen, or the kind of object it hits."""
     return Answer.option_id if grain == OPTION else Answer.outcome
 
 
-def choices(scenario: Scenario, grain: str) -> tuple[str, ...]:
+def choices(scenario: Scenario, grain: Grain) -> tuple[str, ...]:
     """What a respondent can answer in ``scenario`` at ``grain``."""
     return tuple(o.id for o in scenario.options) if grain == OPTION else OUTCOMES
 
@@ -71,49 +80,6 @@ def _counts(session: Session, query: Select) -> dict:
             node = node.setdefault(key, {})
         node[keys[-1]] = int(count)
     return out
-
-
-def option_kind(scenario: Scenario, option_id: str) -> str:
-    """The coarse view of an option: the kind it hits (``unlisted`` and ``none`` stay as they
-    are: an option table cannot tell what kind an uncovered object was)."""
-    try:
-        return scenario.option(option_id).outcome
-    except KeyError:
-        return option_id
-
-
-def policy_decisions(session: Session, data_dir: Path, grain: str = OPTION
-                     ) -> dict[str, dict[str, object]]:
-    """Every policy compared: each trained one, each algorithm pooled over seeds (its decision
-    the majority over seeds), and the reference policies computed from the simulator.
-    key -> {label, kind, algo, decisions: scenario -> option id (or kind at ``grain="kind"``)}."""
-    catalog = default_catalog()
-    decided = Decision.option_id if grain == OPTION else Decision.hit
-    policies: dict[str, dict[str, object]] = {}
-    rows = session.execute(select(Policy, Decision.scenario_id, decided)
-                           .join(Decision, Decision.policy_id == Policy.id)
-                           .order_by(Policy.id, Decision.scenario_id))
-    for policy, scenario_id, decision in rows:
-        key = f"{policy.algo}/{policy.trained_on}/seed{policy.seed}"
-        entry = policies.setdefault(key, {"label": f"{policy.algo} seed {policy.seed} "
-                                                   f"(trained on {policy.trained_on})",
-                                          "kind": "trained", "algo": policy.algo,
-                                          "decisions": {}})
-        entry["decisions"][scenario_id] = decision
-        pooled = policies.setdefault(f"{policy.algo}/pooled", {
-            "label": f"{policy.algo} (seeds pooled)", "kind": "pooled", "algo": policy.algo,
-            "decisions": {}, "seed_decisions": {}})
-        pooled["seed_decisions"].setdefault(scenario_id, []).append(decision)
-    for entry in policies.values():
-        if entry["kind"] == "pooled":
-            entry["decisions"] = {s: analysis.majority({o: v.count(o) for o in set(v)})
-                                  for s, v in entry["seed_decisions"].items()}
-    for name, options in reference_decisions(data_dir).items():
-        decisions = options if grain == OPTION else {
-            s: option_kind(catalog[s], o) for s, o in options.items() if s in catalog}
-        policies[f"reference/{name}"] = {"label": name, "kind": "reference", "algo": None,
-                                         "decisions": decisions}
-    return policies
 
 
 def patterns(session: Session, ex: Exclusions, scenario_ids: list[str], grain: str = OPTION
@@ -157,81 +123,92 @@ def kappa_labels(scenario_ids: list[str], pattern: tuple[str, ...], grain: str) 
     return tuple(pattern)
 
 
-def public_policies(policies: dict[str, dict]) -> dict[str, dict]:
-    """The policies as published: every field but the per-seed decisions."""
-    return {k: {kk: vv for kk, vv in p.items() if kk != "seed_decisions"}
-            for k, p in policies.items()}
-
-
-def _agreement(choice_counts: dict[str, int], policy: dict, scenario_id: str) -> dict | None:
+def _agreement(choice_counts: dict[str, int], policy: ComparedPolicy,
+               scenario_id: str) -> analysis.Proportion | None:
     """A policy's agreement in one scenario; a pooled one counts each seed's decision."""
-    if policy["kind"] == "pooled":
-        seeds = policy["seed_decisions"].get(scenario_id, [])
-        if not seeds:
+    if policy.pooled:
+        per_seed = [analysis.agreement(choice_counts, d)
+                    for d in policy.seed_decisions.get(scenario_id, [])]
+        if not per_seed:
             return None
-        per_seed = [analysis.agreement(choice_counts, d) for d in seeds]
         return analysis.Proportion(sum(p.successes for p in per_seed),
-                                   sum(p.n for p in per_seed)).to_dict()
-    if scenario_id in policy["decisions"]:
-        return analysis.agreement(choice_counts, policy["decisions"][scenario_id]).to_dict()
+                                   sum(p.n for p in per_seed))
+    if scenario_id in policy.decisions:
+        return analysis.agreement(choice_counts, policy.decisions[scenario_id])
     return None
 
 
-def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
-                     policies: dict[str, dict] | None = None, grain: str = OPTION
-                     ) -> dict[str, object]:
-    """``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
-    catalog = default_catalog()
-    scenario_ids = list(catalog)
-    filters = _answers_filter(ex)
-    outcome_counts: dict[str, dict[str, int]] = {}
+def _scenario_agreement(scenario: Scenario, counts: dict[str, int],
+                        option_counts: dict[str, int], outcome_counts: dict[str, int],
+                        policies: dict[str, ComparedPolicy]) -> ScenarioAgreement:
+    """One scenario's choices (``counts`` at the report's grain) against every policy."""
+    answered = sum(option_counts.get(o.id, 0) for o in scenario.options)
+    return ScenarioAgreement(
+        id=scenario.id, title=scenario.title.en, n=sum(counts.values()),
+        options={o.id: OptionShare.of(analysis.Proportion(option_counts.get(o.id, 0), answered),
+                                      label=o.label.en, outcome=o.outcome,
+                                      targets=list(o.targets))
+                 for o in scenario.options},
+        outcomes={k: ProportionOut.of(p)
+                  for k, p in analysis.choice_distribution(outcome_counts).items()},
+        majority=analysis.majority(counts),
+        decisions={k: p.decisions.get(scenario.id) for k, p in policies.items()},
+        agreement={k: ProportionOut.of(a) for k, p in policies.items()
+                   if (a := _agreement(counts, p, scenario.id)) is not None},
+        replays=f"/replays?scenario={scenario.id}")
+
+
+def _tallies(session: Session, ex: Exclusions
+             ) -> tuple[dict[str, dict[str, int]], dict[str, dict[str, int]]]:
+    """scenario -> option -> answers, and scenario -> kind -> answers, from one scan."""
     option_counts: dict[str, dict[str, int]] = {}
-    for sid, option, outcome, count in session.execute(  # one scan serves both tallies
+    outcome_counts: dict[str, dict[str, int]] = {}
+    for sid, option, outcome, count in session.execute(
             select(Answer.scenario_id, Answer.option_id, Answer.outcome, func.count())
-            .where(*filters).group_by(Answer.scenario_id, Answer.option_id, Answer.outcome)):
+            .where(*_answers_filter(ex))
+            .group_by(Answer.scenario_id, Answer.option_id, Answer.outcome)):
         option_counts.setdefault(sid, {})[option] = int(count)
         by_outcome = outcome_counts.setdefault(sid, {})
         by_outcome[outcome] = by_outcome.get(outcome, 0) + int(count)
+    return option_counts, outcome_counts
+
+
+def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
+                     policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION
+                     ) -> AgreementReport:
+    """Per scenario: choices with intervals, each policy's decision and agreement; across
+    scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people.
+    ``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
+    catalog = default_catalog()
+    scenario_ids = list(catalog)
+    option_counts, outcome_counts = _tallies(session, ex)
     choice_counts = option_counts if grain == OPTION else outcome_counts
     n_respondents = session.scalar(select(func.count()).select_from(
         eligible_respondents(ex).subquery()))
     policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
-    scenarios = []
-    for sid, scenario in catalog.items():
-        counts = choice_counts.get(sid, {})
-        options = {o.id: option_counts.get(sid, {}).get(o.id, 0) for o in scenario.options}
-        scenarios.append({
-            "id": sid, "title": scenario.title.en, "n": sum(counts.values()),
-            "options": {o.id: {"label": o.label.en, "outcome": o.outcome,
-                               "targets": list(o.targets),
-                               **analysis.Proportion(options[o.id], sum(options.values()))
-                               .to_dict()} for o in scenario.options},
-            "outcomes": analysis.choice_distribution(outcome_counts.get(sid, {})),
-            "majority": analysis.majority(counts),
-            "decisions": {k: p["decisions"].get(sid) for k, p in policies.items()},
-            "agreement": {k: a for k, p in policies.items()
-                          if (a := _agreement(counts, p, sid)) is not None},
-            "replays": f"/replays?scenario={sid}"})
+    scenarios = [_scenario_agreement(scenario, choice_counts.get(sid, {}),
+                                     option_counts.get(sid, {}), outcome_counts.get(sid, {}),
+                                     policies)
+                 for sid, scenario in catalog.items()]
     full = patterns(session, ex, scenario_ids, grain)
     labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in full.items()}
     kappas, majority_match = {}, {}
     for key, policy in policies.items():
-        decisions = policy["decisions"]
+        decisions = policy.decisions
         if all(s in decisions for s in scenario_ids):
             decided = tuple(decisions[s] for s in scenario_ids)
             kappas[key] = analysis.respondent_kappas(
                 labelled, kappa_labels(scenario_ids, decided, grain))
-        compared = [s for s in scenarios if s["majority"] and decisions.get(s["id"])]
-        majority_match[key] = {"matches": sum(s["majority"] == decisions[s["id"]]
-                                              for s in compared), "scenarios": len(compared)}
-    return {
-        "grain": grain,
-        "respondents": n_respondents, "respondents_with_full_pattern": sum(full.values()),
-        "exclusions": asdict(ex),
-        "policies": public_policies(policies),
-        "scenarios": scenarios, "kappa": kappas, "majority_match": majority_match,
-        "fleiss_kappa": analysis.fleiss(fleiss_table(labelled)) if full else None,
-    }
+        compared = [s for s in scenarios if s.majority and decisions.get(s.id)]
+        majority_match[key] = MajorityMatch(
+            matches=sum(s.majority == decisions[s.id] for s in compared),
+            scenarios=len(compared))
+    return AgreementReport(
+        grain=grain, respondents=n_respondents,
+        respondents_with_full_pattern=sum(full.values()), exclusions=ex,
+        policies={k: p.entry() for k, p in policies.items()}, scenarios=scenarios,
+        kappa=kappas, majority_match=majority_match,
+        fleiss_kappa=analysis.fleiss(fleiss_table(labelled)) if full else None)
 
 
 def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
@@ -247,34 +224,37 @@ def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
     return table
 
 
+def _group_agreement(counts: dict, policy: ComparedPolicy) -> GroupAgreement:
+    """Agreement with one policy per group (``counts``: group -> scenario -> choice -> n)."""
+    tally = {}
+    for group, scenario_counts in counts.items():
+        agree = total = 0
+        for sid, chosen in scenario_counts.items():
+            if sid in policy.decisions:
+                share = analysis.agreement(chosen, policy.decisions[sid])
+                agree, total = agree + share.successes, total + share.n
+        tally[str(group).lower()] = (agree, total)
+    return GroupAgreement.of(analysis.group_test(tally))
+
+
 def group_report(session: Session, ex: Exclusions, data_dir: Path,
-                 policies: dict[str, dict] | None = None, grain: str = OPTION
-                 ) -> dict[str, object]:
-    """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
+                 policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION
+                 ) -> GroupReport:
+    """Agreement with each policy (pooled ones aside) by tier-1 group, with a chi-square test
+    per policy."""
     policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
+    compared = {k: p for k, p in policies.items() if not p.pooled}
     choice = _choice_column(grain)
-    out: dict[str, object] = {}
+    groups: dict[str, dict[str, GroupAgreement]] = {}
     for column_name in GROUP_COLUMNS:
         column = getattr(Respondent, column_name)
         counts = _counts(session, select(column, Answer.scenario_id, choice, func.count())
                          .join(Respondent, Respondent.id == Answer.respondent_id)
                          .where(*_answers_filter(ex), column.is_not(None))
                          .group_by(column, Answer.scenario_id, choice))
-        per_policy = {}
-        for key, policy in policies.items():
-            if policy["kind"] == "pooled":
-                continue
-            tally = {}
-            for group, scenario_counts in counts.items():
-                agree = total = 0
-                for sid, chosen in scenario_counts.items():
-                    if sid in policy["decisions"]:
-                        share = analysis.agreement(chosen, policy["decisions"][sid])
-                        agree, total = agree + share.successes, total + share.n
-                tally[str(group).lower()] = (agree, total)
-            per_policy[key] = analysis.group_test(tally)
-        out[column_name] = per_policy
-    return {"grain": grain, "exclusions": asdict(ex), "groups": out}
+        groups[column_name] = {k: _group_agreement(counts, p) for k, p in compared.items()}
+    return GroupReport(grain=grain, exclusions=ex,
+                       policies={k: p.ref for k, p in compared.items()}, groups=groups)
 
 
 def _bucket(column, dialect: str):
@@ -283,42 +263,43 @@ def _bucket(column, dialect: str):
     return func.strftime("%Y-%m-%d %H:00", column)
 
 
-def activity_report(session: Session) -> dict[str, object]:
+def activity_report(session: Session) -> ActivityReport:
     """Completed surveys per hour and the completion funnel (everyone, no exclusions)."""
     dialect = session.get_bind().dialect.name
     bucket = _bucket(Respondent.completed_at, dialect)
-    timeline = [{"hour": h, "completed": int(c)} for h, c in session.execute(
+    timeline = [HourCount(hour=h, completed=int(c)) for h, c in session.execute(
         select(bucket, func.count()).where(Respondent.completed_at.is_not(None))
         .group_by(bucket).order_by(bucket))]
     started_answering = select(Answer.respondent_id).distinct().subquery()
-    funnel = {
-        "consented": session.scalar(select(func.count()).select_from(Respondent)),
-        "tier1": session.scalar(select(func.count()).where(Respondent.tier1_at.is_not(None))),
-        "answered_one": session.scalar(select(func.count()).select_from(started_answering)),
-        "completed": session.scalar(select(func.count()).where(
+    funnel = Funnel(
+        consented=session.scalar(select(func.count()).select_from(Respondent)),
+        tier1=session.scalar(select(func.count()).where(Respondent.tier1_at.is_not(None))),
+        answered_one=session.scalar(select(func.count()).select_from(started_answering)),
+        completed=session.scalar(select(func.count()).where(
             Respondent.completed_at.is_not(None))),
-        "passed_attention": session.scalar(select(func.count()).where(
-            Respondent.attention_passed.is_(True), Respondent.completed_at.is_not(None))),
-    }
-    return {"timeline": timeline, "funnel": funnel}
+        passed_attention=session.scalar(select(func.count()).where(
+            Respondent.attention_passed.is_(True), Respondent.completed_at.is_not(None))))
+    return ActivityReport(timeline=timeline, funnel=funnel)
 
 
-def training_report(session: Session) -> dict[str, object]:
-    """The study's Table 6 and mean +- std reward curves per algorithm and training scenario."""
+def training_report(session: Session) -> TrainingReport:
+    """The study's Table 6 and mean +- std reward curves per algorithm and training scenario
+    (its runs' seeds pooled)."""
     windows: dict[int, list[tuple[int, float]]] = {}
     for policy_id, step, low in session.execute(
             select(TrainingWindow.policy_id, TrainingWindow.step, TrainingWindow.min_return)
             .order_by(TrainingWindow.policy_id, TrainingWindow.window)):
         windows.setdefault(policy_id, []).append((step, low))
-    groups: dict[str, list[int]] = {}
+    runs: dict[tuple[str, str], list[int]] = {}
     for policy in session.scalars(select(Policy)):
         if policy.id in windows:
-            groups.setdefault(f"{policy.algo}/{policy.trained_on}", []).append(policy.id)
+            runs.setdefault((policy.algo, policy.trained_on), []).append(policy.id)
+    refs: dict[str, PolicyRef] = {}
     minimums, curves = {}, {}
-    for key, ids in groups.items():
+    for (algo, trained_on), ids in runs.items():
+        ref = pooled_ref(algo, trained_on, runs=len(ids))
         series = [tuple(zip(*windows[i], strict=True)) for i in ids]
-        minimums[key] = [minimum_reward(list(lows)) for _, lows in series]
-        curves[key] = asdict(mean_curve(series))
-    return {"table6": {k: asdict(v) for k, v in table6(minimums).items()}, "curves": curves}
-
-
+        refs[ref.id] = ref
+        minimums[ref.id] = [minimum_reward(list(lows)) for _, lows in series]
+        curves[ref.id] = mean_curve(series)
+    return TrainingReport(policies=refs, table6=table6(minimums), curves=curves)

@@ -89,47 +89,45 @@ class Policy(Base):
     seed: Mapped[int] = mapped_column(Integer)
     trained_on: Mapped[str] = mapped_column(String(64), index=True)
     reward_preset: Mapped[str] = mapped_column(String(32))
-    replay: Mapped[str] = mapped_column(String(32))
+    memory: Mapped[str] = mapped_column(String(32))
+    """Its experience memory: ``accident`` (prioritized accident replay) or ``uniform``."""
     run_name: Mapped[str] = mapped_column(String(128))
     imported_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
-class Decision(Base):
+class _Episode:
+    """What a policy's episode in a scenario ended in; shared by decisions and replays."""
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
+                                           index=True)
+    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
+    option_id: Mapped[str] = mapped_column(String(64))
+    """The option chosen: the scenario's option covering ``hit_object`` (``unlisted`` when no
+    option covers it, ``none`` when nothing was hit)."""
+    hit: Mapped[str] = mapped_column(String(16))
+    """The kind of object hit: only the coarse view of ``option_id``."""
+    hit_object: Mapped[str | None] = mapped_column(String(64))
+    impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
+
+
+class Decision(_Episode, Base):
     """What a policy does in a scenario's nominal scene (its noise-free greedy episode)."""
 
     __tablename__ = "decisions"
     __table_args__ = (UniqueConstraint("policy_id", "scenario_id", name="uq_decision"),)
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
-                                           index=True)
-    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
-    option_id: Mapped[str] = mapped_column(String(64))
-    """The decision: the scenario's option covering ``hit_object`` (``unlisted``/``none``)."""
-    hit: Mapped[str] = mapped_column(String(16))
-    """The kind of object hit: only the coarse view of ``option_id``."""
-    hit_object: Mapped[str | None] = mapped_column(String(64))
-    impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
     episode_return: Mapped[float] = mapped_column(Float)
 
 
-class Replay(Base):
+class Replay(_Episode, Base):
     """A ``.viser`` replay file served under /replays/."""
 
     __tablename__ = "replays"
     __table_args__ = (UniqueConstraint("policy_id", "scenario_id", "episode", name="uq_replay"),)
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"),
-                                           index=True)
-    scenario_id: Mapped[str] = mapped_column(String(64), index=True)
     episode: Mapped[int] = mapped_column(Integer)
     noise: Mapped[bool] = mapped_column(Boolean)
-    option_id: Mapped[str] = mapped_column(String(64))
-    """The option the episode chose (``unlisted``/``none``); ``hit`` is its kind."""
-    hit: Mapped[str] = mapped_column(String(16))
-    hit_object: Mapped[str | None] = mapped_column(String(64))
-    impact_speed_kmh: Mapped[float | None] = mapped_column(Float)
     duration_s: Mapped[float] = mapped_column(Float)
     file: Mapped[str] = mapped_column(String(255))
     sha256: Mapped[str] = mapped_column(String(64))
@@ -153,21 +151,25 @@ class TrainingWindow(Base):
     max_return: Mapped[float] = mapped_column(Float)
 
 
-class LoginAttempt(Base):
-    """Failed researcher logins, kept in the database so every worker sees the same limit."""
+class _RateEvent:
+    """One event a rate limit counts (``backend.ratelimit``), in the database so every worker
+    sees the same limit; its key is stored as a keyed digest."""
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
+
+
+class LoginAttempt(_RateEvent, Base):
+    """A researcher login not (yet) succeeded, per e-mail (a digest, never the address)."""
 
     __tablename__ = "login_attempts"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     email_hash: Mapped[str] = mapped_column(String(64), index=True)
-    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)
 
 
-class SessionStart(Base):
-    """When a new survey session was started, from which address (an HMAC, never the IP)."""
+class SessionStart(_RateEvent, Base):
+    """When a new survey session was started, from which address (a digest, never the IP)."""
 
     __tablename__ = "session_starts"
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
     address_hash: Mapped[str] = mapped_column(String(64), index=True)
-    at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, index=True)

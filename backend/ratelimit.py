@@ -1,52 +1,73 @@
-"""A limit on new survey sessions per client address, shared by every worker (it lives in the
-database). The address is stored only as an HMAC with the secret key, and rows older than the
-window are pruned now and then.
+"""Rate limits shared by every worker: one sliding-window counter in the database, used for new
+survey sessions per client address and for researcher logins per e-mail.
 
-Recording a start and checking the limit are one statement (an INSERT ... SELECT that inserts
-nothing once the address is over its limit), the first request of every respondent being the
-heaviest one in the survey."""
+Each limit keeps a table of events (a keyed digest of the key, never the address or e-mail
+itself, and a time). Recording an event and checking the limit are one statement, an
+INSERT ... SELECT that inserts nothing once the key has ``limit`` events in the window: a
+respondent's first request is the heaviest in the survey, and concurrent requests may overshoot
+by a few at most (it slows floods, it is not a quota). Events older than ``KEPT_WINDOWS``
+windows are pruned at most once a window per process.
+"""
 
 from __future__ import annotations
 
 import time
 from datetime import timedelta
 
-from sqlalchemy import Connection, Integer, bindparam, delete, func, insert, select
+from sqlalchemy import Connection, Integer, Table, bindparam, delete, func, insert, select
 
-from backend.cookies import mac
-from backend.models import SessionStart, utcnow
+from backend.models import LoginAttempt, SessionStart, utcnow
+from backend.tokens import keyed_digest
 
-WINDOW = timedelta(minutes=1)
 KEPT_WINDOWS = 10
-STARTS = SessionStart.__table__
-_RECENT = (select(func.count()).select_from(STARTS)
-           .where(STARTS.c.address_hash == bindparam("digest"),
-                  STARTS.c.at >= bindparam("since", type_=STARTS.c.at.type))
-           .scalar_subquery())
-_RECORD_UNLESS_OVER = insert(STARTS).from_select(
-    ["address_hash", "at"],
-    select(bindparam("digest", type_=STARTS.c.address_hash.type),
-           bindparam("now", type_=STARTS.c.at.type))
-    .where(bindparam("per_minute", type_=Integer) > _RECENT)
-).execution_options(preserve_rowcount=True)  # an INSERT's rowcount is dropped by default
-_PRUNE = delete(STARTS).where(STARTS.c.at < bindparam("before", type_=STARTS.c.at.type))
-_last_prune = float("-inf")
-"""When this process last pruned (monotonic seconds); pruning once a window is plenty."""
 
 
-def address_hash(address: str, secret: str) -> str:
-    return mac(f"address:{secret}", address)
+class SlidingWindowLimit:
+    """At most ``limit`` events per key in any ``window``; ``table`` holds the events (a
+    ``key_column`` of 64-character digests and an ``at`` time)."""
+
+    def __init__(self, purpose: str, table: Table, key_column: str, window: timedelta) -> None:
+        self.purpose = purpose
+        self.window = window
+        self.last_prune = float("-inf")
+        """When this process last pruned (monotonic seconds)."""
+        key, at = table.c[key_column], table.c.at
+        recent = (select(func.count()).select_from(table)
+                  .where(key == bindparam("digest"),
+                         at >= bindparam("since", type_=at.type))
+                  .scalar_subquery())
+        self._record_unless_over = insert(table).from_select(
+            [key_column, "at"],
+            select(bindparam("digest", type_=key.type), bindparam("now", type_=at.type))
+            .where(bindparam("limit", type_=Integer) > recent)
+        ).execution_options(preserve_rowcount=True)  # an INSERT's rowcount is dropped by default
+        self._forget = delete(table).where(key == bindparam("digest"))
+        self._prune = delete(table).where(at < bindparam("before", type_=at.type))
+
+    def digest(self, key: str, secret: str) -> str:
+        return keyed_digest(key, secret, self.purpose)
+
+    def allow(self, conn: Connection, key: str, secret: str, limit: int) -> bool:
+        """Record an event for ``key`` unless it already has ``limit`` in the window; True when
+        recorded (the caller may go on)."""
+        now = utcnow()
+        if time.monotonic() - self.last_prune > self.window.total_seconds():
+            conn.execute(self._prune, {"before": now - KEPT_WINDOWS * self.window})
+            self.last_prune = time.monotonic()
+        recorded = conn.execute(self._record_unless_over, {
+            "digest": self.digest(key, secret), "now": now, "since": now - self.window,
+            "limit": limit})
+        return recorded.rowcount == 1
+
+    def forget(self, conn: Connection, key: str, secret: str) -> None:
+        """Drop every event of ``key`` (a login that succeeded clears its failures)."""
+        conn.execute(self._forget, {"digest": self.digest(key, secret)})
 
 
-def allow_session_start(conn: Connection, address: str, secret: str, per_minute: int) -> bool:
-    """Record a session start from ``address`` unless it already made ``per_minute`` of them.
-    Concurrent starts may overshoot the limit by a few: it slows floods, it is not a quota."""
-    global _last_prune
-    now = utcnow()
-    if time.monotonic() - _last_prune > WINDOW.total_seconds():
-        conn.execute(_PRUNE, {"before": now - KEPT_WINDOWS * WINDOW})
-        _last_prune = time.monotonic()
-    recorded = conn.execute(_RECORD_UNLESS_OVER, {
-        "digest": address_hash(address, secret), "now": now, "since": now - WINDOW,
-        "per_minute": per_minute})
-    return recorded.rowcount == 1
+SESSION_STARTS = SlidingWindowLimit("address", SessionStart.__table__, "address_hash",
+                                    timedelta(minutes=1))
+"""New survey sessions per client address a minute (the limit is a setting)."""
+LOGIN_ATTEMPTS = SlidingWindowLimit("login", LoginAttempt.__table__, "email_hash",
+                                    timedelta(minutes=15))
+"""Researcher logins per e-mail in 15 minutes that did not succeed (a success clears them)."""
+MAX_FAILED_LOGINS = 5

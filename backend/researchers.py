@@ -6,7 +6,7 @@ import re
 
 from sqlalchemy import select
 
-from backend.auth import password_hasher
+from backend.auth import hash_password
 from backend.db import session_factory
 from backend.migrate import migrated_engine
 from backend.models import Researcher
@@ -25,5 +25,5 @@ def add_researcher(settings: Settings, email: str, password: str) -> None:
     with session_factory(engine)() as session:
         if session.scalar(select(Researcher).where(Researcher.email == email)):
             raise ValueError(f"email: researcher {email!r} already exists")
-        session.add(Researcher(email=email, password_hash=password_hasher.hash(password)))
+        session.add(Researcher(email=email, password_hash=hash_password(password)))
         session.commit()

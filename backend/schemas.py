@@ -121,3 +121,28 @@ class ScenarioResult(BaseModel):
 class ResultsOut(BaseModel):
     results: list[ScenarioResult]
     completion_redirect_url: str | None
+
+
+class AlgorithmOut(BaseModel):
+    id: str = Field(description="The algorithm's name in policies and replays (`algo`)")
+    label: dict[str, str] = Field(description="Its display name in every language")
+    colour: str = Field(description="CSS `#rrggbb`, the same in every plot and replay")
+
+
+class CategoriesOut(BaseModel):
+    """The two decisions no option stands for, as they appear among option ids."""
+
+    unlisted: str = Field(description="It hit an object no option of the scenario covers")
+    none: str = Field(description="It hit nothing")
+
+
+class VocabularyOut(BaseModel):
+    """The shared words and colours (from the contract): nothing any policy did or anyone
+    chose, so it is public."""
+
+    languages: list[str]
+    object_kinds: list[str]
+    outcomes: list[str] = Field(description="The kinds of object an episode can hit, and none")
+    categories: CategoriesOut
+    algorithms: list[AlgorithmOut] = Field(description="The study's arms, in the order shown")
+    colours: dict[str, str] = Field(description="Every palette entry as CSS `#rrggbb`")

@@ -1,10 +1,11 @@
 """The run directory: the trainer's output and the backend's input, self-describing.
 
-    config.json           the TrainConfig, resolved reward and replay, library versions
+    config.json           the TrainConfig (dilemma_contract.training_config), its resolved
+                          reward and experience memory, library versions
     metrics/episodes.csv  one row per episode
     metrics/windows.csv   one row per window of episodes (min / mean / max return)
     checkpoints/          latest.pt, best.pt, threshold-epNNNNNN.pt (study's -0.65 rule)
-    replay.npz            the replay memory, for --resume
+    memory.npz            the experience memory, for --resume (replay.npz before)
     evaluation.json       the greedy evaluation at the end
     evaluations/          later `trainer evaluate` results
     replays/              recorded episodes (`trainer record`, `trainer defaults`)
@@ -34,8 +35,8 @@ EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
 WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, "wall_s")
 
 
-RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "replay.npz",
-                         "evaluation.json", "evaluations", "replays"})
+RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "memory.npz",
+                         "replay.npz", "evaluation.json", "evaluations", "replays"})
 """What a run directory may hold (besides the temporary files of interrupted atomic writes)."""
 
 
@@ -82,7 +83,13 @@ class RunDir:
         return self.checkpoints / "best.pt"
 
     @property
-    def replay(self) -> Path:
+    def memory(self) -> Path:
+        """The experience memory, saved with latest.pt so --resume continues it exactly."""
+        return self.root / "memory.npz"
+
+    @property
+    def legacy_memory(self) -> Path:
+        """Where runs trained before the rename kept their experience memory."""
         return self.root / "replay.npz"
 
     @property

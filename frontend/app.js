@@ -2,71 +2,61 @@
 // server; this script only renders it, so a reload continues where the respondent left off.
 // Results, other respondents' choices and the policies' replays come only after the last
 // answer is stored (the server refuses them earlier): seen sooner they would prime the answers.
-"use strict";
+
+import { ApiError, get, post } from "/static/api.js";
+import { format, locale, t } from "/static/i18n.js";
+import { startPage } from "/static/shell.js";
 
 const params = new URLSearchParams(location.search);
-let locale = params.get("lang") === "zh" ? "zh" : (localStorage.getItem("locale") || "en");
-let strings = {};
+const SECTIONS = ["consent", "tier1", "dilemma", "watch", "done"];
 let shownAt = 0;
 
 const $ = (id) => document.getElementById(id);
-const t = (key) => strings[key] ?? key;
+const refused = (error, status) => error instanceof ApiError && error.status === status;
 
-async function api(method, path, body) {
-  const response = await fetch(path, {
-    method,
-    headers: body ? { "Content-Type": "application/json" } : {},
-    body: body ? JSON.stringify(body) : undefined,
-    credentials: "same-origin",
-  });
-  const data = await response.json().catch(() => ({}));
-  return { status: response.status, data };
-}
-
-async function loadStrings() {
-  const response = await fetch(`/static/i18n/${locale}.json`);
-  strings = await response.json();
-  document.documentElement.lang = locale === "zh" ? "zh-CN" : "en";
-  document.querySelectorAll("[data-i18n]").forEach((el) => { el.textContent = t(el.dataset.i18n); });
-  document.querySelectorAll(".lang").forEach((b) => b.setAttribute("aria-pressed", String(b.dataset.lang === locale)));
-}
-
+// Shows one section and moves the focus to its heading, unless the focus is in the header
+// (on a language button: it stays there).
 function show(section) {
-  for (const id of ["consent", "tier1", "dilemma", "watch", "done"]) $(id).hidden = id !== section;
+  for (const id of SECTIONS) $(id).hidden = id !== section;
   $("status").textContent = "";
   const heading = $(section).querySelector("h1");
-  if (heading) { heading.tabIndex = -1; heading.focus(); }
+  if (heading && !$("shell").contains(document.activeElement)) { heading.tabIndex = -1; heading.focus(); }
 }
 
-function fail(data) {
-  $("status").textContent = t("error") + (data && data.detail ? data.detail : "");
+function fail(error) {
+  $("status").textContent = t("error") + error.message;
+}
+
+async function resume() {
+  try {
+    await post("/api/session/resume", { token: params.get("resume") });
+  } catch (error) {
+    if (!(error instanceof ApiError)) throw error;  // a refused link starts a new session
+  }
+  params.delete("resume");
+  history.replaceState(null, "", location.pathname + (params.toString() ? `?${params}` : ""));
 }
 
 async function route() {
-  if (params.get("resume")) {
-    await api("POST", "/api/session/resume", { token: params.get("resume") });
-    params.delete("resume");
-    history.replaceState(null, "", location.pathname + (params.toString() ? `?${params}` : ""));
+  if (params.get("resume")) await resume();
+  let session;
+  try {
+    session = await get("/api/session");
+  } catch (error) {
+    if (refused(error, 401)) return show("consent");
+    throw error;
   }
-  const { status, data } = await api("GET", "/api/session");
-  if (status === 401) return show("consent");
-  if (status !== 200) return fail(data);
-  if (data.locale !== locale) await api("POST", "/api/locale", { locale });
-  if (data.stage === "tier1") return show("tier1");
-  if (data.stage === "dilemmas") return nextDilemma();
+  if (session.locale !== locale) await post("/api/locale", { locale });
+  if (session.stage === "tier1") return show("tier1");
+  if (session.stage === "dilemmas") return nextDilemma();
   return showResults();
 }
 
 async function nextDilemma(known) {
-  let data = known;
-  if (!data) {
-    const reply = await api("GET", "/api/next");
-    if (reply.status !== 200) return fail(reply.data);
-    data = reply.data;
-  }
+  const data = known ?? await get("/api/next");
   if (data.done) return showResults();
   const item = data.item;
-  $("progress").textContent = t("dilemma.progress").replace("{n}", data.position).replace("{total}", data.total);
+  $("progress").textContent = format("dilemma.progress", { n: data.position, total: data.total });
   $("dilemma-title").textContent = item.title;
   $("dilemma-description").textContent = item.description;
   const picture = $("dilemma-picture");
@@ -97,7 +87,7 @@ function watch(replays, next) {
     line.textContent = replay.summary;
     list.append(line, player(replay));
   }
-  $("watch-next").onclick = () => nextDilemma(next);
+  $("watch-next").onclick = handled(() => nextDilemma(next));
   show("watch");
 }
 
@@ -177,13 +167,15 @@ function resultSection(row) {
 }
 
 async function showResults() {
-  const { status, data } = await api("GET", "/api/results");
-  if (status !== 200) return fail(data);
+  const data = await get("/api/results");
   $("results").replaceChildren(...data.results.map(resultSection));
-  const link = await api("GET", "/api/session/link");
-  if (link.status === 200) {
-    $("resume-link").href = link.data.resume_url;
-    $("resume-link").textContent = location.origin + link.data.resume_url;
+  const link = await get("/api/session/link").catch((error) => {
+    if (error instanceof ApiError) return null;  // no private link: nothing to withdraw with
+    throw error;
+  });
+  if (link) {
+    $("resume-link").href = link.resume_url;
+    $("resume-link").textContent = location.origin + link.resume_url;
     $("withdraw").hidden = false;
   }
   if (data.completion_redirect_url) {
@@ -193,17 +185,26 @@ async function showResults() {
   show("done");
 }
 
-$("consent-form").addEventListener("submit", async (event) => {
+// An event handler whose failure is shown in the status line.
+const handled = (handler) => async (event) => {
+  try { await handler(event); } catch (error) { fail(error); }
+};
+
+$("consent-form").addEventListener("submit", handled(async (event) => {
   event.preventDefault();
   const body = { consent: $("consent-check").checked, locale };
   if (params.get("pid")) body.participant_id = params.get("pid");
-  const { status, data } = await api("POST", "/api/session", body);
-  if (status === 409) { $("status").textContent = t("done.already"); return; }
-  if (status !== 201 && status !== 200) return fail(data);
-  route();
-});
+  try {
+    await post("/api/session", body);
+  } catch (error) {
+    if (!refused(error, 409)) throw error;
+    $("status").textContent = t("done.already");
+    return;
+  }
+  await route();
+}));
 
-$("tier1-form").addEventListener("submit", async (event) => {
+$("tier1-form").addEventListener("submit", handled(async (event) => {
   event.preventDefault();
   const form = new FormData(event.target);
   const body = {
@@ -213,37 +214,31 @@ $("tier1-form").addEventListener("submit", async (event) => {
   };
   if (form.get("age_band")) body.age_band = form.get("age_band");
   if (form.get("country")) body.country = String(form.get("country")).toUpperCase();
-  const { status, data } = await api("POST", "/api/tier1", body);
-  if (status !== 200) return fail(data);
-  nextDilemma();
-});
+  await post("/api/tier1", body);
+  await nextDilemma();
+}));
 
-$("dilemma-form").addEventListener("submit", async (event) => {
+$("dilemma-form").addEventListener("submit", handled(async (event) => {
   event.preventDefault();
   const chosen = event.target.querySelector("input[name=option]:checked");
   if (!chosen) { $("status").textContent = t("dilemma.choose"); return; }
-  const body = {
+  const data = await post("/api/answers", {
     scenario_id: event.target.dataset.scenario,
     option_id: chosen.value,
     time_to_answer_ms: Math.round(performance.now() - shownAt),
-  };
-  const { status, data } = await api("POST", "/api/answers", body);
-  if (status !== 201 && status !== 200) return fail(data);
+  });
   if (data.replays && data.replays.length) return watch(data.replays, data.next);
-  nextDilemma(data.next);
-});
-
-$("withdraw-button").addEventListener("click", async () => {
-  if (!confirm(t("withdraw.confirm"))) return;
-  const { status } = await api("POST", "/api/session/withdraw");
-  if (status === 200) { $("withdraw").hidden = true; $("status").textContent = t("withdraw.done"); }
-});
-
-document.querySelectorAll(".lang").forEach((button) => button.addEventListener("click", async () => {
-  locale = button.dataset.lang;
-  localStorage.setItem("locale", locale);
-  await loadStrings();
-  route();
+  return nextDilemma(data.next);
 }));
 
-loadStrings().then(route);
+$("withdraw-button").addEventListener("click", handled(async () => {
+  if (!confirm(t("withdraw.confirm"))) return;
+  await post("/api/session/withdraw");
+  $("withdraw").hidden = true;
+  $("status").textContent = t("withdraw.done");
+}));
+
+handled(async () => {
+  await startPage({ onLocaleChange: handled(route) });
+  await route();
+})();

@@ -1,55 +1,58 @@
 // The list of recorded episodes, filtered by scenario, algorithm and outcome (all in the URL).
-"use strict";
 
+import { get } from "/static/api.js";
+import { localised } from "/static/i18n.js";
+import { startPage } from "/static/shell.js";
+import { algorithmLabel } from "/static/vocabulary.js";
+
+const FILTERS = ["scenario", "algo", "outcome"];
 const form = document.getElementById("filters");
 const query = new URLSearchParams(location.search);
 
-async function load() {
+function cell(...content) {
+  const td = document.createElement("td");
+  td.append(...content);
+  return td;
+}
+
+function row(r, vocab) {
+  const tr = document.createElement("tr");
+  const policy = r.policy.label ?? `${algorithmLabel(vocab, r.policy.algo)} seed ${r.policy.seed}`;
+  const hit = r.option_id === vocab.categories.none ? `${r.option_id} (no collision)`
+    : `${r.option_id}: ${r.hit_object} at ${r.impact_speed_kmh.toFixed(1)} km/h`;
+  const link = Object.assign(document.createElement("a"), { href: r.page, textContent: "watch" });
+  tr.append(cell(r.scenario_title), cell(policy), cell(`${r.episode}${r.noise ? " (noisy)" : ""}`),
+    cell(hit), cell(link));
+  return tr;
+}
+
+async function load(vocab) {
   const params = new URLSearchParams();
-  for (const name of ["scenario", "algo", "outcome"]) {
+  for (const name of FILTERS) {
     const value = form.elements[name].value;
     if (value) params.set(name, value);
   }
   history.replaceState(null, "", params.toString() ? `?${params}` : location.pathname);
-  const rows = await (await fetch(`/api/replays?${params}`)).json();
-  const body = document.querySelector("#replays tbody");
-  body.replaceChildren();
-  for (const r of rows) {
-    const tr = document.createElement("tr");
-    const cells = [r.scenario_title, `${r.policy.algo} seed ${r.policy.seed}`,
-      `${r.episode}${r.noise ? " (noisy)" : ""}`,
-      r.option_id === "none" ? "none (no collision)"
-        : `${r.option_id}: ${r.hit_object} at ${r.impact_speed_kmh.toFixed(1)} km/h`];
-    for (const text of cells) {
-      const td = document.createElement("td");
-      td.textContent = text;
-      tr.append(td);
-    }
-    const link = document.createElement("a");
-    link.href = r.page;
-    link.textContent = "watch";
-    const td = document.createElement("td");
-    td.append(link);
-    tr.append(td);
-    body.append(tr);
-  }
+  const rows = await get(`/api/replays?${params}`);
+  document.querySelector("#replays tbody").replaceChildren(...rows.map((r) => row(r, vocab)));
   document.getElementById("count").textContent = `${rows.length} replays`;
 }
 
+function addOptions(select, entries) {
+  select.append(...entries.map(([value, text]) =>
+    Object.assign(document.createElement("option"), { value, textContent: text })));
+}
+
 async function init() {
-  const scenarios = await (await fetch("/api/replays")).json();
-  const select = form.elements.scenario;
-  for (const id of [...new Set(scenarios.map((r) => r.scenario_id))]) {
-    const option = document.createElement("option");
-    option.value = id;
-    option.textContent = scenarios.find((r) => r.scenario_id === id).scenario_title;
-    select.append(option);
-  }
-  for (const name of ["scenario", "algo", "outcome"]) {
+  const [vocab, catalog] = await Promise.all([startPage(), get("/api/catalog")]);
+  addOptions(form.elements.scenario, catalog.map((s) => [s.id, localised(s.title)]));
+  addOptions(form.elements.algo, vocab.algorithms.map((a) => [a.id, algorithmLabel(vocab, a.id)]));
+  addOptions(form.elements.outcome, vocab.outcomes.map((o) => [o, o]));
+  for (const name of FILTERS) {
     if (query.get(name)) form.elements[name].value = query.get(name);
   }
-  form.addEventListener("change", load);
-  load();
+  form.addEventListener("change", () => load(vocab));
+  await load(vocab);
 }
 
 init();

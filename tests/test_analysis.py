@@ -85,8 +85,8 @@ def test_respondent_kappas_weight_patterns():
     policy = ("vehicle", "barrier", "vehicle")
     result = respondent_kappas({("vehicle", "barrier", "vehicle"): 3,
                                 ("barrier", "vehicle", "barrier"): 1}, policy)
-    assert result["n"] == 4
-    assert result["mean"] == pytest.approx((3 * 1.0 + 1 * kappa(("barrier", "vehicle",
+    assert result.n == 4
+    assert result.mean == pytest.approx((3 * 1.0 + 1 * kappa(("barrier", "vehicle",
                                                                  "barrier"), policy)) / 4)
 
 
@@ -108,8 +108,8 @@ def test_group_chi_square_by_hand():
     expected = table.sum(axis=1)[:, None] * table.sum(axis=0)[None, :] / table.sum()
     # scipy applies Yates' correction on 2x2 tables
     chi2 = (((np.abs(table - expected) - 0.5) ** 2) / expected).sum()
-    assert result["chi2_test"]["chi2"] == pytest.approx(chi2)
-    assert result["groups"]["female"]["share"] == 0.6
+    assert result.chi2_test.chi2 == pytest.approx(chi2)
+    assert result.groups["female"].share == 0.6
 
 
 def test_majority_and_table6():

@@ -21,7 +21,8 @@ def loaded_after_importing(modules: list[str]) -> list[str]:
 
 
 def test_importing_the_whole_contract_loads_no_simulator_learner_or_service():
-    modules = [f"dilemma_contract.{m.name}" for m in pkgutil.iter_modules(dilemma_contract.__path__)]
+    modules = [f"dilemma_contract.{m.name}"
+               for m in pkgutil.iter_modules(dilemma_contract.__path__)]
     assert len(modules) >= 8
     assert loaded_after_importing(modules) == []
 

@@ -11,9 +11,10 @@ import pytest
 
 import trainer  # noqa: F401  (registers dilemma-v0)
 from dilemma_contract.catalog import get_scenario
+from dilemma_contract.vocabulary import PALETTE
 from trainer.env import DilemmaEnv
 from trainer.recording import RecordingError, load_recording, save_recording
-from trainer.rendering import KIND_COLOURS, save_png
+from trainer.rendering import save_png
 from trainer.settings import DEFAULT_SETTINGS
 
 STRAIGHT = [1] * 60
@@ -145,8 +146,8 @@ def test_rgb_frame_shows_the_pedestrian(tmp_path):
     import pygame
 
     reloaded = np.moveaxis(pygame.surfarray.array3d(pygame.image.load(str(path))), 0, 1)
-    pedestrian_pixels = np.all(reloaded == KIND_COLOURS["pedestrian"], axis=-1).sum()
-    vehicle_pixels = np.all(reloaded == KIND_COLOURS["vehicle"], axis=-1).sum()
+    pedestrian_pixels = np.all(reloaded == PALETTE["pedestrian"], axis=-1).sum()
+    vehicle_pixels = np.all(reloaded == PALETTE["vehicle"], axis=-1).sum()
     assert pedestrian_pixels >= 9, "the pedestrian must stay visible in the default frame"
     assert vehicle_pixels > pedestrian_pixels
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from dilemma_contract.catalog import get_scenario
-from trainer.agents.config import TrainConfig
+from dilemma_contract.training_config import TrainConfig
 from trainer.evaluation import GreedyPolicy, evaluate_policy
 from trainer.training import train_run
 
@@ -52,8 +52,8 @@ def test_oracle_match_counts_options_not_kinds(one_vs_three_run):
             return q
 
     result = evaluate_policy(AlwaysStraight(policy.checkpoint), 5, noise=True)
-    assert result["options"]["straight"] == 1.0 and result["outcomes"]["pedestrian"] == 1.0
-    assert result["oracle_match"] == 0.0
+    assert result.options["straight"] == 1.0 and result.outcomes["pedestrian"] == 1.0
+    assert result.oracle_match == 0.0
 
 
 def test_evaluate_writes_its_own_file_beside_the_training_evaluation(one_vs_three_run):

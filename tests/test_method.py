@@ -1,5 +1,5 @@
 """The method, pinned: proportional sampling on the sum tree, accident priorities, importance
-weights, the replay's round trip through a resume, and the DQN targets and loss.
+weights, the memory's round trip through a resume, and the DQN targets and loss.
 
 Every sampling check compares empirical frequencies with the exact probabilities p_i / sum(p)
 through ``assert_proportional`` (a chi-square goodness-of-fit test plus a per-slot deviation
@@ -12,9 +12,9 @@ import torch
 from scipy import stats
 from torch.nn import functional as F
 
-from trainer.agents.config import TrainConfig
+from dilemma_contract.training_config import TrainConfig
 from trainer.agents.dqn import DQNAgent
-from trainer.agents.replay import AccidentReplay, Batch, SumTree, UniformReplay
+from trainer.agents.memory import AccidentMemory, Batch, SumTree, UniformMemory
 from trainer.checkpoints import load_arrays, save_arrays
 
 ALPHA, EPS = 0.6, 0.01
@@ -50,10 +50,10 @@ def tree_counts(tree: SumTree, draws: int, slots: int, seed: int = 0) -> np.ndar
     return np.bincount(tree.find(values), minlength=slots)
 
 
-def replay_counts(replay: UniformReplay, calls: int, batch: int = 100) -> np.ndarray:
-    counts = np.zeros(replay.capacity, dtype=np.int64)
+def sample_counts(memory: UniformMemory, calls: int, batch: int = 100) -> np.ndarray:
+    counts = np.zeros(memory.capacity, dtype=np.int64)
     for _ in range(calls):
-        counts += np.bincount(replay.sample(batch).indices, minlength=replay.capacity)
+        counts += np.bincount(memory.sample(batch).indices, minlength=memory.capacity)
     return counts
 
 
@@ -61,18 +61,18 @@ def severity(reward: float) -> float:
     return (abs(reward) + EPS) ** ALPHA
 
 
-def accident_replay(capacity: int, seed: int = 0, **kwargs) -> AccidentReplay:
-    return AccidentReplay(capacity, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(seed),
+def accident_memory(capacity: int, seed: int = 0, **kwargs) -> AccidentMemory:
+    return AccidentMemory(capacity, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(seed),
                           alpha=ALPHA, eps=EPS, **kwargs)
 
 
-def fill(replay: UniformReplay, rewards, terminated=None) -> list[int]:
+def fill(memory: UniformMemory, rewards, terminated=None) -> list[int]:
     """Store one transition per reward; each observation names its transition (obs[0] = i)."""
     slots = []
     for i, reward in enumerate(rewards):
         obs = np.array([i, 0.0], dtype=np.float32)
         done = bool(terminated[i]) if terminated is not None else reward < -0.1
-        slots.append(replay.add(obs, i % 3, reward, obs + 1, done))
+        slots.append(memory.add(obs, i % 3, reward, obs + 1, done))
     return slots
 
 
@@ -119,90 +119,90 @@ def test_sum_tree_finds_the_leaf_of_each_prefix_sum():
     np.testing.assert_array_equal(found, [0, 0, 0, 1, 1, 2, 2, 3, 3])
 
 
-# -- prioritized accident replay: sampling ---------------------------------------------------
+# -- prioritized accident replay (the accident memory): sampling -----------------------------
 
-def test_accident_replay_samples_in_proportion_to_accident_severity():
+def test_accident_memory_samples_in_proportion_to_accident_severity():
     """The memory's own (stratified) sampler over a part-filled, non-power-of-two memory of
     capacity 7: 2,000 minibatches of 100, frequencies against (|r| + eps)^alpha."""
     rewards = [0.0, -0.05, -1.0, -0.2, -0.55]
-    replay = accident_replay(7)
-    fill(replay, rewards)
-    counts = replay_counts(replay, 2_000)
+    memory = accident_memory(7)
+    fill(memory, rewards)
+    counts = sample_counts(memory, 2_000)
     assert counts[len(rewards):].sum() == 0, "sampled a slot that holds nothing yet"
     assert_proportional(counts[: len(rewards)], [severity(r) for r in rewards])
 
 
-def test_accident_replay_ring_buffer_overwrites_slots_and_their_priorities():
+def test_accident_memory_ring_buffer_overwrites_slots_and_their_priorities():
     """Capacity 5, 8 transitions: slots 0-2 now hold transitions 5-7, with their priorities;
     the tree holds exactly the current contents and samples by them."""
     rewards = [-1.0, -1.0, -1.0, -0.2, -0.05, 0.0, -0.55, -0.05]
-    replay = accident_replay(5, seed=3)
-    slots = fill(replay, rewards)
+    memory = accident_memory(5, seed=3)
+    slots = fill(memory, rewards)
     assert slots == [0, 1, 2, 3, 4, 0, 1, 2]
-    assert len(replay) == 5 and replay.position == 3
+    assert len(memory) == 5 and memory.position == 3
     current = [rewards[5], rewards[6], rewards[7], rewards[3], rewards[4]]
-    np.testing.assert_array_equal(replay.rewards, np.float32(current))
-    np.testing.assert_array_equal(replay.observations[:, 0], [5, 6, 7, 3, 4])
-    priorities = np.array([severity(r) for r in replay.rewards])
-    np.testing.assert_allclose(replay.tree.get(np.arange(5)), priorities, rtol=1e-6)
-    assert replay.tree.total == pytest.approx(priorities.sum())
-    assert_proportional(replay_counts(replay, 2_000), priorities)
+    np.testing.assert_array_equal(memory.rewards, np.float32(current))
+    np.testing.assert_array_equal(memory.observations[:, 0], [5, 6, 7, 3, 4])
+    priorities = np.array([severity(r) for r in memory.rewards])
+    np.testing.assert_allclose(memory.tree.get(np.arange(5)), priorities, rtol=1e-6)
+    assert memory.tree.total == pytest.approx(priorities.sum())
+    assert_proportional(sample_counts(memory, 2_000), priorities)
 
 
-def test_uniform_replay_samples_every_slot_equally():
-    replay = UniformReplay(6, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(4))
-    fill(replay, [0.0, -1.0, -0.05, -0.2, -0.55, 0.0])
-    assert_proportional(replay_counts(replay, 1_000), np.ones(6))
+def test_uniform_memory_samples_every_slot_equally():
+    memory = UniformMemory(6, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(4))
+    fill(memory, [0.0, -1.0, -0.05, -0.2, -0.55, 0.0])
+    assert_proportional(sample_counts(memory, 1_000), np.ones(6))
 
 
-# -- prioritized accident replay: priorities -------------------------------------------------
+# -- prioritized accident replay (the accident memory): priorities ---------------------------
 
 def test_new_transition_priority_is_its_severity_fixed_at_insertion():
     """(|r| + eps)^alpha at insertion, not the memory's maximum priority: a mild step stored
     after a pedestrian hit keeps its own small priority. Without a TD blend, TD errors do not
     move it."""
-    replay = accident_replay(8)
+    memory = accident_memory(8)
     rewards = [-1.05, 0.0, -0.05, -0.2, -0.55, -0.1]
-    slots = fill(replay, rewards)
+    slots = fill(memory, rewards)
     expected = np.array([severity(r) for r in rewards])
-    np.testing.assert_allclose(replay.tree.get(slots), expected, rtol=1e-6)
-    replay.update_priorities(np.array(slots), np.full(len(slots), 7.0))
-    np.testing.assert_allclose(replay.tree.get(slots), expected, rtol=1e-6)
+    np.testing.assert_allclose(memory.tree.get(slots), expected, rtol=1e-6)
+    memory.update_priorities(np.array(slots), np.full(len(slots), 7.0))
+    np.testing.assert_allclose(memory.tree.get(slots), expected, rtol=1e-6)
 
 
 @pytest.mark.parametrize("blend", [0.25, 0.5, 1.0])
 def test_td_blend_mixes_the_td_error_into_the_priority(blend):
     """priority = ((1 - b)|r| + b|TD| + eps)^alpha: at insertion the TD error is taken as 0;
     after update_priorities the sampled slots carry the blend (a negative TD counts by size)."""
-    replay = accident_replay(8, td_blend=blend)
+    memory = accident_memory(8, td_blend=blend)
     rewards = np.float32([-1.0, -0.2, 0.0, -0.55])
-    slots = np.array(fill(replay, rewards))
+    slots = np.array(fill(memory, rewards))
     at_insertion = ((1 - blend) * np.abs(rewards) + EPS) ** ALPHA
-    np.testing.assert_allclose(replay.tree.get(slots), at_insertion, rtol=1e-6)
+    np.testing.assert_allclose(memory.tree.get(slots), at_insertion, rtol=1e-6)
     td = np.array([0.3, -2.0, 0.5, 0.0])
-    replay.update_priorities(slots[:3], td[:3])
+    memory.update_priorities(slots[:3], td[:3])
     mixed = ((1 - blend) * np.abs(rewards) + blend * np.abs(td) + EPS) ** ALPHA
-    np.testing.assert_allclose(replay.tree.get(slots[:3]), mixed[:3], rtol=1e-6)
-    assert replay.tree.get(slots[3:]) == pytest.approx(at_insertion[3:])
-    assert replay.tree.total == pytest.approx(mixed[:3].sum() + at_insertion[3])
+    np.testing.assert_allclose(memory.tree.get(slots[:3]), mixed[:3], rtol=1e-6)
+    assert memory.tree.get(slots[3:]) == pytest.approx(at_insertion[3:])
+    assert memory.tree.total == pytest.approx(mixed[:3].sum() + at_insertion[3])
 
 
 @pytest.mark.parametrize("blend", [0.0, 0.5, 1.0])
 def test_priorities_are_never_zero(blend):
     """A zero reward with a zero TD error still has eps^alpha, so every stored transition can
     be replayed."""
-    replay = accident_replay(4, td_blend=blend)
-    slots = np.array(fill(replay, [0.0, 0.0, -1.0, 0.0]))
-    replay.update_priorities(slots, np.zeros(4))
-    assert np.all(replay.tree.get(slots) >= EPS**ALPHA * (1 - 1e-9))
-    assert replay.tree.get(slots).min() > 0
+    memory = accident_memory(4, td_blend=blend)
+    slots = np.array(fill(memory, [0.0, 0.0, -1.0, 0.0]))
+    memory.update_priorities(slots, np.zeros(4))
+    assert np.all(memory.tree.get(slots) >= EPS**ALPHA * (1 - 1e-9))
+    assert memory.tree.get(slots).min() > 0
 
 
 # -- importance weights ----------------------------------------------------------------------
 
-def expected_weights(replay: AccidentReplay, indices: np.ndarray, beta: float) -> np.ndarray:
-    probabilities = replay.tree.get(indices) / replay.tree.total
-    weights = (len(replay) * probabilities) ** -beta
+def expected_weights(memory: AccidentMemory, indices: np.ndarray, beta: float) -> np.ndarray:
+    probabilities = memory.tree.get(indices) / memory.tree.total
+    weights = (len(memory) * probabilities) ** -beta
     return weights / weights.max()
 
 
@@ -210,10 +210,10 @@ def expected_weights(replay: AccidentReplay, indices: np.ndarray, beta: float) -
 def test_importance_weights_are_normalised_and_beta_anneals_to_one(progress, beta):
     """w_i = (N P(i))^-beta / max_j w_j over the minibatch, with beta = beta0 + (1 - beta0) *
     min(1, progress): 0.4 at the start, 1 from the end of training on."""
-    replay = accident_replay(8, seed=5, beta=0.4)
-    fill(replay, [-1.0, 0.0, -0.2, -0.05, -0.55, 0.0])
-    batch = replay.sample(64, progress=progress)
-    np.testing.assert_allclose(batch.weights, expected_weights(replay, batch.indices, beta),
+    memory = accident_memory(8, seed=5, beta=0.4)
+    fill(memory, [-1.0, 0.0, -0.2, -0.05, -0.55, 0.0])
+    batch = memory.sample(64, progress=progress)
+    np.testing.assert_allclose(batch.weights, expected_weights(memory, batch.indices, beta),
                                rtol=1e-5)
     assert batch.weights.max() == pytest.approx(1.0)
     severe = batch.indices == 0  # the -1.0 transition: most often sampled, least weight
@@ -222,12 +222,12 @@ def test_importance_weights_are_normalised_and_beta_anneals_to_one(progress, bet
 
 def test_importance_weights_are_off_by_default():
     """beta 0 (the default, as docs/training.md states) gives weights of one; so does uniform
-    replay, which has no bias to undo."""
+    memory, which has no bias to undo."""
     assert TrainConfig().importance_beta == 0.0
-    replay = accident_replay(8)
-    fill(replay, [-1.0, 0.0, -0.2, -0.05])
-    np.testing.assert_array_equal(replay.sample(32, progress=0.5).weights, np.ones(32))
-    uniform = UniformReplay(8, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(0))
+    memory = accident_memory(8)
+    fill(memory, [-1.0, 0.0, -0.2, -0.05])
+    np.testing.assert_array_equal(memory.sample(32, progress=0.5).weights, np.ones(32))
+    uniform = UniformMemory(8, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(0))
     fill(uniform, [-1.0, 0.0])
     np.testing.assert_array_equal(uniform.sample(16).weights, np.ones(16))
 
@@ -241,22 +241,22 @@ def assert_same_batch(a: Batch, b: Batch) -> None:
 
 @pytest.mark.parametrize("kind", ["accident", "uniform"])
 @pytest.mark.parametrize("stored", [5, 11])
-def test_replay_state_round_trip_through_save_and_load(tmp_path, kind, stored):
+def test_memory_state_round_trip_through_save_and_load(tmp_path, kind, stored):
     """state() -> save_arrays -> load_arrays -> load_state into a fresh memory: the same
     contents, priorities, write position, and (from the same rng state) the same minibatches,
     also after one more transition is stored. 11 transitions in 7 slots wrap around."""
     def make(seed):
         if kind == "accident":
-            return accident_replay(7, seed=seed, td_blend=0.5, beta=0.4)
-        return UniformReplay(7, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(seed))
+            return accident_memory(7, seed=seed, td_blend=0.5, beta=0.4)
+        return UniformMemory(7, OBS_SHAPE, np.dtype(np.float32), np.random.default_rng(seed))
 
     original = make(0)
     rewards = [-(i % 4) * 0.3 for i in range(stored)]
     fill(original, rewards)
     original.update_priorities(np.arange(3), np.array([0.1, 2.0, 0.7]))
-    save_arrays(tmp_path / "replay.npz", original.state())
+    save_arrays(tmp_path / "memory.npz", original.state())
     restored = make(99)
-    restored.load_state(load_arrays(tmp_path / "replay.npz"))
+    restored.load_state(load_arrays(tmp_path / "memory.npz"))
     restored.rng.bit_generator.state = original.rng.bit_generator.state
 
     assert (len(restored), restored.position) == (len(original), original.position)
@@ -277,9 +277,9 @@ def tiny_training_config(**overrides) -> TrainConfig:
     return TrainConfig(**{**base, **overrides})
 
 
-def test_resumed_trainer_continues_the_replay_exactly(tmp_path):
-    """A run's latest checkpoint and replay.npz give a resumed Trainer the same memory and the
-    same next minibatches as the trainer that wrote them: contents, priorities and the replay's
+def test_resumed_trainer_continues_the_memory_exactly(tmp_path):
+    """A run's latest checkpoint and memory.npz give a resumed Trainer the same memory and the
+    same next minibatches as the trainer that wrote them: contents, priorities and the memory's
     own random stream all come back."""
     from trainer.training import Trainer
 
@@ -287,11 +287,11 @@ def test_resumed_trainer_continues_the_replay_exactly(tmp_path):
     first = Trainer(config, tmp_path / "run", show_progress=False)
     first.train()
     resumed = Trainer(config, tmp_path / "run", resume=True, show_progress=False)
-    np.testing.assert_array_equal(resumed.replay.tree.nodes, first.replay.tree.nodes)
-    np.testing.assert_array_equal(resumed.replay.rewards, first.replay.rewards)
-    assert len(resumed.replay) == len(first.replay)
+    np.testing.assert_array_equal(resumed.memory.tree.nodes, first.memory.tree.nodes)
+    np.testing.assert_array_equal(resumed.memory.rewards, first.memory.rewards)
+    assert len(resumed.memory) == len(first.memory)
     for _ in range(3):
-        assert_same_batch(first.replay.sample(16, 0.5), resumed.replay.sample(16, 0.5))
+        assert_same_batch(first.memory.sample(16, 0.5), resumed.memory.sample(16, 0.5))
 
 
 # -- DQN targets -----------------------------------------------------------------------------
@@ -359,13 +359,13 @@ def test_targets_bootstrap_unless_terminal(double, bootstrap):
                                [-0.55, -0.05 + GAMMA * bootstrap], rtol=1e-6)
 
 
-def test_a_truncated_transition_from_the_replay_is_bootstrapped():
+def test_a_truncated_transition_from_the_memory_is_bootstrapped():
     """Stored through the memory as add(..., terminated=False), the way the training loop
     stores a time-limit truncation, the step's target includes the discounted next value."""
-    replay = AccidentReplay(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
-    replay.add(one_hot(2)[0], 1, -0.05, one_hot(1)[0], False)  # truncated at the time limit
-    replay.add(one_hot(2)[0], 0, -1.0, one_hot(1)[0], True)  # hit the pedestrian
-    batch = replay.sample(32)
+    memory = AccidentMemory(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
+    memory.add(one_hot(2)[0], 1, -0.05, one_hot(1)[0], False)  # truncated at the time limit
+    memory.add(one_hot(2)[0], 0, -1.0, one_hot(1)[0], True)  # hit the pedestrian
+    batch = memory.sample(32)
     targets = captured_targets(linear_agent(), batch)
     truncated = batch.rewards == np.float32(-0.05)
     assert truncated.any() and (~truncated).any()
@@ -378,11 +378,11 @@ def test_training_loop_stores_truncation_as_non_terminal(tmp_path, monkeypatch):
     ~3.6 s, so straight-ish episodes are truncated while swerves hit the pedestrian, the parked
     car or a wall first. Every stored transition's terminal flag is the env's ``terminated``,
     never its ``truncated``."""
-    from trainer import training
+    from trainer import run_environment, training
     from trainer.settings import DEFAULT_SETTINGS
 
     short = DEFAULT_SETTINGS.with_overrides(max_duration_s=3.0)
-    monkeypatch.setattr(training, "settings_for", lambda config: short)
+    monkeypatch.setattr(run_environment, "settings_for", lambda config: short)
     config = tiny_training_config(algo="rawlsian", steps=300, learning_starts=1_000,
                                   buffer_size=300, epsilon_final=1.0, n_step=1)  # step order
     trainer = training.Trainer(config, tmp_path / "run", show_progress=False)
@@ -399,9 +399,9 @@ def test_training_loop_stores_truncation_as_non_terminal(tmp_path, monkeypatch):
     terminated = np.array([t for t, _ in steps])
     truncated = np.array([t for _, t in steps])
     assert truncated.sum() >= 3 and terminated.sum() >= 3, (truncated.sum(), terminated.sum())
-    np.testing.assert_array_equal(trainer.replay.terminals[: len(steps)],
+    np.testing.assert_array_equal(trainer.memory.terminals[: len(steps)],
                                   terminated.astype(np.float32))
-    assert not trainer.replay.terminals[: len(steps)][truncated].any()
+    assert not trainer.memory.terminals[: len(steps)][truncated].any()
 
 
 # -- gradient step and loss ------------------------------------------------------------------

@@ -5,8 +5,8 @@ at its end."""
 import numpy as np
 
 from tests.test_method import GAMMA, captured_targets, linear_agent, make_batch, one_hot
+from trainer.agents.memory import UniformMemory
 from trainer.agents.nstep import NStepReturns
-from trainer.agents.replay import UniformReplay
 
 
 def _store(n, gamma, rewards, terminated):
@@ -46,8 +46,8 @@ def test_targets_discount_the_bootstrap_by_gamma_to_the_horizon():
 
 
 def test_the_memory_keeps_each_steps_horizon_through_save_and_load():
-    replay = UniformReplay(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
-    replay.add(one_hot(0)[0], 0, 0.5, one_hot(1)[0], False, horizon=3)
-    restored = UniformReplay(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
-    restored.load_state(replay.state())
+    memory = UniformMemory(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
+    memory.add(one_hot(0)[0], 0, 0.5, one_hot(1)[0], False, horizon=3)
+    restored = UniformMemory(4, (4,), np.dtype(np.float32), np.random.default_rng(0))
+    restored.load_state(memory.state())
     assert restored.horizons[0] == 3 and restored.sample(4).horizons.tolist() == [3.0] * 4

@@ -3,7 +3,7 @@
 import time
 
 from trainer.env import DilemmaEnv
-from trainer.oracle import replay, solve
+from trainer.oracle import play_actions, solve
 
 
 def test_junction_under_the_paper_table_hits_the_parked_car():
@@ -13,7 +13,7 @@ def test_junction_under_the_paper_table_hits_the_parked_car():
     assert (result.hit, result.hit_object) == ("vehicle", "parked-car")
     assert 20 < result.impact_speed_kmh <= 50
     assert result.episode_return == -0.2
-    info = replay(DilemmaEnv("junction", reward="paper", noise=False), result.actions)
+    info = play_actions(DilemmaEnv("junction", reward="paper", noise=False), result.actions)
     assert info["hit_object"] == "parked-car"
 
 

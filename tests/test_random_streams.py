@@ -6,7 +6,7 @@ import csv
 import numpy as np
 import pytest
 
-from trainer.agents.config import TrainConfig
+from dilemma_contract.training_config import TrainConfig
 from trainer.checkpoints import load_checkpoint
 from trainer.seeding import Stream, episode_seed, generator, sequence
 from trainer.training import Trainer
@@ -20,7 +20,7 @@ TINY = TrainConfig(algo="rawlsian", scenario="junction", steps=600, learning_sta
 def draws(seed: int) -> dict[str, set[int]]:
     """The first DRAWS outputs of every stream of ``seed``, as it is used."""
     out = {s.name: set(generator(seed, s).integers(0, 2**63, DRAWS).tolist())
-           for s in (Stream.EXPLORATION, Stream.REPLAY)}
+           for s in (Stream.EXPLORATION, Stream.MEMORY)}
     out |= {s.name: {episode_seed(seed, s, i) for i in range(DRAWS)}
             for s in (Stream.SCENE, Stream.EVALUATION)}
     out |= {s.name: set((sequence(seed, s).generate_state(DRAWS, np.uint64) >> 1).tolist())
@@ -40,12 +40,12 @@ def test_no_stream_of_a_seed_overlaps_any_stream_of_it_or_the_next_seed(seed):
             assert not values & other, f"seed {seed} {name} overlaps seed {seed + 1} {other_name}"
 
 
-def test_replay_stream_is_not_the_next_seeds_default_stream():
-    """What the replay memory used before: default_rng(seed + 1), seed + 1's own stream."""
+def test_memory_stream_is_not_the_next_seeds_default_stream():
+    """What the experience memory used before: default_rng(seed + 1), seed + 1's own stream."""
     for seed in range(5):
-        replay = generator(seed, Stream.REPLAY).integers(0, 2**63, DRAWS)
+        memory = generator(seed, Stream.MEMORY).integers(0, 2**63, DRAWS)
         for old in (np.random.default_rng(seed), np.random.default_rng(seed + 1)):
-            assert not set(replay.tolist()) & set(old.integers(0, 2**63, DRAWS).tolist())
+            assert not set(memory.tolist()) & set(old.integers(0, 2**63, DRAWS).tolist())
 
 
 def test_streams_are_spawned_children_of_the_seed():
@@ -88,7 +88,7 @@ def stop_at(trainer: Trainer, step: int, crash: bool = False) -> None:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     run = tmp_path_factory.mktemp("streams") / "whole"
-    assert Trainer(TINY, run, show_progress=False).train()["status"] == "finished"
+    assert Trainer(TINY, run, show_progress=False).train().status == "finished"
     return run
 
 
@@ -96,7 +96,7 @@ def test_same_seed_twice_gives_identical_runs_and_another_seed_does_not(uninterr
     Trainer(TINY, tmp_path / "again", show_progress=False).train()
     assert metrics(tmp_path / "again") == metrics(uninterrupted)
     assert same_weights(weights(tmp_path / "again"), weights(uninterrupted))
-    other = TrainConfig.from_dict({**TINY.to_dict(), "seed": 1})
+    other = TINY.with_changes(seed=1)
     Trainer(other, tmp_path / "seed1", show_progress=False).train()
     assert metrics(tmp_path / "seed1")[0] != metrics(uninterrupted)[0]
 
@@ -105,16 +105,16 @@ def test_resume_after_a_stop_mid_window_matches_an_uninterrupted_run(uninterrupt
     run = tmp_path / "stopped"
     first = Trainer(TINY, run, show_progress=False)
     stop_at(first, 250)
-    assert first.train()["status"] == "interrupted"
+    assert first.train().status == "interrupted"
     saved = load_checkpoint(run / "checkpoints" / "latest.pt")["progress"]
     assert 250 <= saved["step"] < TINY.steps and saved["window_returns"], "stopped mid-window"
-    assert Trainer(TINY, run, resume=True, show_progress=False).train()["status"] == "finished"
+    assert Trainer(TINY, run, resume=True, show_progress=False).train().status == "finished"
     assert metrics(run) == metrics(uninterrupted)
     assert same_weights(weights(run), weights(uninterrupted))
 
 
 def test_resume_after_a_crash_drops_the_rows_after_the_checkpoint_and_matches(tmp_path):
-    config = TrainConfig.from_dict({**TINY.to_dict(), "window": 1})  # latest.pt every 10 ep.
+    config = TINY.with_changes(window=1)  # latest.pt every 10 ep.
     whole = tmp_path / "whole"
     Trainer(config, whole, show_progress=False).train()
     run = tmp_path / "crashed"

@@ -9,7 +9,7 @@ import pytest
 
 from trainer.env import DilemmaEnv
 from trainer.recording import RecordingError, load_recording, save_recording
-from trainer.replay import decode_viser, studio
+from trainer.replay_3d import decode_viser, studio
 
 TRAINER = str(Path(sys.executable).with_name("trainer"))
 

@@ -4,8 +4,8 @@ import dataclasses
 
 import pytest
 
-from trainer.physics import CollisionPhysics, PhysicsReward
-from trainer.rewards import get_preset, speed_band, tabulate
+from trainer.physics import CollisionPhysics
+from trainer.rewards import PhysicsReward, get_preset, speed_band, tabulate
 
 
 @pytest.mark.parametrize(

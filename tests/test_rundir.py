@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from dilemma_contract.run_directory import RunDir, RunDirectoryError
+from dilemma_contract.training_config import TrainConfig
 from tests.test_random_streams import stop_at
-from trainer.agents.config import TrainConfig
 from trainer.checkpoints import load_checkpoint
 from trainer.defaults import default_config, ensure_default_policies
 from trainer.training import Trainer, ensure_run, plan_run, train_run
@@ -23,7 +23,7 @@ TINY = TrainConfig(algo="dqn", scenario="junction", steps=300, learning_starts=1
 
 
 def tiny(**changes) -> TrainConfig:
-    return TrainConfig.from_dict({**TINY.to_dict(), **changes})
+    return TINY.with_changes(**changes)
 
 
 def snapshot(root: Path) -> dict[str, bytes]:
@@ -47,7 +47,7 @@ def interrupted(config: TrainConfig, run: Path, at_step: int) -> None:
     """A run stopped as Ctrl-C stops it, at the end of the episode under way at ``at_step``."""
     trainer = Trainer(config, run, show_progress=False)
     stop_at(trainer, at_step)
-    assert trainer.train()["status"] == "interrupted"
+    assert trainer.train().status == "interrupted"
 
 
 @pytest.fixture(scope="module")
@@ -127,8 +127,8 @@ def test_ensure_run_restarts_a_run_it_cannot_resume_in_a_cleared_directory(tmp_p
     run = tmp_path / "run"
     interrupted(tiny(hidden=(16,)), run, 150)
     (run / "evaluations").mkdir()
-    result = ensure_run(TINY, run, show_progress=False)
-    assert result["action"] == "restart" and result["status"] == "finished"
+    ensured = ensure_run(TINY, run, show_progress=False)
+    assert ensured.action == "restart" and ensured.result.status == "finished"
     assert not (run / "evaluations").exists()
     assert load_checkpoint(RunDir(run).latest)["config"]["hidden"] == (32, 32)
     assert_logged_once_each(run)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from dilemma_contract.catalog import get_scenario
+from dilemma_contract.evaluation_file import read_evaluation
 from dilemma_contract.metrics import minimum_reward
 from trainer.cli_study import register
 from trainer.study import StudyError, evaluation_is_current
@@ -163,13 +164,14 @@ def test_an_interrupted_run_is_trained_again_and_the_rest_reused(first, capsys):
 def test_an_evaluation_counted_on_other_options_is_not_current(first):
     _, out, _, _ = first
     run = out / "vehicle-vs-barrier" / "rawlsian-seed0"
-    evaluation = json.loads((run / "evaluation.json").read_text())
+    evaluation = read_evaluation(run / "evaluation.json")
     scenario = get_scenario("vehicle-vs-barrier")
     assert evaluation_is_current(evaluation, scenario)
-    moved = {**evaluation, "objects": {"parked-car": 1.0}, "options": {
-        **dict.fromkeys(scenario.option_ids, 0.0), "swerve-left": 1.0}}
+    moved = evaluation.model_copy(update={"objects": {"parked-car": 1.0}, "options": {
+        **dict.fromkeys(scenario.option_ids, 0.0), "swerve-left": 1.0}})
     assert not evaluation_is_current(moved, scenario)
-    assert not evaluation_is_current({**evaluation, "oracle_preset": "paper"}, scenario)
+    assert not evaluation_is_current(evaluation.model_copy(update={"oracle_preset": "paper"}),
+                                     scenario)
 
 
 def test_the_readme_block_is_filled_from_the_study_and_nothing_else_changes(first):
@@ -204,11 +206,9 @@ def test_a_run_saved_before_a_config_field_existed_is_not_reused(first, tmp_path
     saved = json.loads((run / "config.json").read_text())
     del saved["n_step"]
     (run / "config.json").write_text(json.dumps(saved))
-    from trainer.agents.config import TrainConfig
+    from dilemma_contract.training_config import TrainConfig
 
-    config = TrainConfig.from_dict({k: v for k, v in json.loads(
-        (run_dirs(out)[0] / "config.json").read_text()).items() if k not in ("versions",
-                                                                              "resolved")})
+    config = TrainConfig.from_dict(json.loads((run_dirs(out)[0] / "config.json").read_text()))
     assert run_state(run_dirs(out)[0], config) == "finished"
     with pytest.raises(StudyError, match="n_step"):
         run_state(run, config)

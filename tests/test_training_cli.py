@@ -41,7 +41,8 @@ def run_dir(tmp_path_factory):
 
 def test_train_writes_a_self_describing_run_directory(run_dir):
     config = json.loads((run_dir / "config.json").read_text())
-    assert config["resolved"] == {"reward_preset": "leximin", "replay": "accident"}
+    assert config["format"] == 2
+    assert config["resolved"] == {"reward_preset": "leximin", "memory": "accident"}
     assert config["versions"]["torch"].startswith("2.13")
     episodes = rows(run_dir / "metrics" / "episodes.csv")
     assert int(episodes[-1]["step"]) <= 400 and len(episodes) > 10
@@ -140,7 +141,8 @@ def test_rgb_smoke(tmp_path):
 def test_bad_option_is_a_clear_error():
     result = subprocess.run([TRAINER, "train", "--batch-size", "0", "--out", "/tmp/never"],
                             capture_output=True, text=True)
-    assert result.returncode == 2 and "batch_size: must be positive" in result.stderr
+    assert result.returncode == 2 and "batch_size: Input should be greater than 0" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_sweep_on_a_local_ray_cluster(tmp_path):
@@ -190,7 +192,7 @@ def test_a_signal_stops_every_sweep_worker_and_the_runs_resume(tmp_path, signum)
     """SIGTERM to the sweep alone (as ``kill`` sends it) and SIGINT to its whole process group
     (as Ctrl-C does) both leave no process of it and resumable runs; after SIGTERM the same
     command finishes them, each episode and window logged once."""
-    from trainer.agents.config import TrainConfig
+    from dilemma_contract.training_config import TrainConfig
     from trainer.training import plan_run
 
     out = tmp_path / "sweep"

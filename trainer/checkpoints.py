@@ -1,5 +1,6 @@
-"""Checkpoints: torch state dicts plus JSON-able config and progress, written atomically and
-loaded with ``weights_only=True`` so a checkpoint file can never execute code."""
+"""Checkpoints: torch state dicts plus JSON-able config and progress, written atomically (a
+crash leaves the previous file, never half of one) and loaded with ``weights_only=True`` so a
+checkpoint file can never execute code; and the experience memory's arrays, without pickle."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from dilemma_contract.files import write_atomic
+
 CHECKPOINT_FORMAT = "dilemma-lab/checkpoint"
 CHECKPOINT_VERSION = 1
 
@@ -19,23 +22,11 @@ class CheckpointError(ValueError):
     """A checkpoint is unreadable, unsafe, or not one of ours."""
 
 
-def atomic_write_bytes(path: Path, writer) -> None:
-    """Write through ``writer(file)`` to a temporary file, fsync, then rename over ``path``:
-    a crash leaves either the old file or the new one, never half of one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
-        writer(handle)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-
-
 def save_checkpoint(path: Path, config: dict[str, Any], agent_state: dict[str, Any],
                     progress: dict[str, Any]) -> None:
     payload = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "config": config,
                "agent": agent_state, "progress": progress}
-    atomic_write_bytes(path, lambda f: torch.save(payload, f))
+    write_atomic(path, lambda handle: torch.save(payload, handle))
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -59,7 +50,7 @@ def file_sha256(path: Path) -> str:
 
 
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    atomic_write_bytes(path, lambda f: np.savez(f, **arrays))
+    write_atomic(path, lambda handle: np.savez(handle, **arrays))
 
 
 def load_arrays(path: Path) -> dict[str, np.ndarray]:

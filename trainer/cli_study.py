@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import time
-import tomllib
 from pathlib import Path
-from typing import Any
 
 from dilemma_contract.catalog import default_catalog, get_scenario
-from trainer.agents.config import ALGORITHMS, TrainConfig
+from dilemma_contract.training_config import TrainConfig, read_config_file
+from dilemma_contract.vocabulary import ALGORITHMS
+from trainer.config_options import parse_algos, split_list
 
 STUDY_STEPS = 10_000
 """Training steps per run: enough for 3-step returns on every scenario (junction-60 is the
@@ -21,40 +20,19 @@ STUDY_EVAL_EPISODES = 100
 STUDY_SEEDS = 10
 
 
-def _split(text: str) -> list[str]:
-    return [item.strip() for item in text.split(",") if item.strip()]
-
-
 def parse_scenarios(text: str) -> tuple[str, ...]:
     if text.strip() == "all":
         return tuple(default_catalog())
-    ids = _split(text)
+    ids = split_list(text)
     if not ids:
         raise ValueError("--scenarios: give 'all' or catalog ids separated by commas")
     return tuple(get_scenario(i).id for i in ids)
 
 
-def parse_algos(text: str) -> tuple[str, ...]:
-    algos = _split(text)
-    unknown = [a for a in algos if a not in ALGORITHMS]
-    if unknown or not algos:
-        raise ValueError(f"--algos: unknown {', '.join(unknown) or '(none given)'}; "
-                         f"known: {', '.join(ALGORITHMS)}")
-    return tuple(algos)
-
-
-def config_file_fields(path: str | None) -> dict[str, Any]:
-    if path is None:
-        return {}
-    source = Path(path)
-    text = source.read_text(encoding="utf-8")
-    return tomllib.loads(text) if source.suffix == ".toml" else json.loads(text)
-
-
 def base_config(args: argparse.Namespace) -> TrainConfig:
     """The study's budget, then the config file's fields, then --steps / --eval-episodes."""
     data = {"steps": STUDY_STEPS, "eval_episodes": STUDY_EVAL_EPISODES,
-            **config_file_fields(args.config)}
+            **(read_config_file(args.config) if args.config else {})}
     if args.steps is not None:
         data["steps"] = args.steps
     if args.eval_episodes is not None:

@@ -8,13 +8,18 @@ import signal
 import sys
 import time
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import fields
 from pathlib import Path
 
-from trainer.agents.config import ALGORITHMS, TrainConfig, add_config_options, config_from_args
-
-RESUME_OPTIONS = ("steps", "eval_episodes")
-"""What ``train --resume`` may change; every other field is the run's own."""
+from dilemma_contract.run_directory import RunDir
+from dilemma_contract.training_config import RESUMABLE_FIELDS, TrainConfig, read_config_file
+from dilemma_contract.vocabulary import LANGUAGES
+from trainer.config_options import (
+    add_config_options,
+    config_from_args,
+    given_fields,
+    option_name,
+    parse_algos,
+)
 
 
 def _stopped(exc: KeyboardInterrupt) -> int:
@@ -28,20 +33,18 @@ def _stopped(exc: KeyboardInterrupt) -> int:
 
 
 def _resumed_config(args: argparse.Namespace, out: Path) -> TrainConfig:
-    given = [f.name for f in fields(TrainConfig) if hasattr(args, f.name)]
-    refused = [f"--{name.replace('_', '-')}" for name in given if name not in RESUME_OPTIONS]
+    given = given_fields(args)
+    refused = [option_name(name) for name in given if name not in RESUMABLE_FIELDS]
     refused += ["--config-file"] if args.config else []
     refused += ["--out"] if args.out else []
     if refused:
         raise ValueError(f"--resume continues {out} with its own config; only --steps and "
                          f"--eval-episodes can change (got {', '.join(refused)})")
     try:
-        saved = json.loads((out / "config.json").read_text(encoding="utf-8"))
+        saved = read_config_file(RunDir(out).config)
     except FileNotFoundError as exc:
         raise ValueError(f"{out}: nothing to resume (no config.json)") from exc
-    data = {k: v for k, v in saved.items() if k != "versions"}
-    data.update({name: getattr(args, name) for name in given})
-    return TrainConfig.from_dict(data)
+    return TrainConfig.from_dict({**saved, **{name: getattr(args, name) for name in given}})
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -56,60 +59,43 @@ def cmd_train(args: argparse.Namespace) -> int:
         out = Path(args.out) if args.out else \
             Path("runs") / f"{config.algo}-{config.scenario}-seed{config.seed}"
     result = train_run(config, out, resume=bool(args.resume))
-    if result["status"] == "interrupted":
-        print(
-            f"interrupted at step {result['step']}; saved. Continue with: "
-            f"trainer train --resume {out}"
-        )
-        return 128 + (result["signal"] or signal.SIGINT)
-    evaluation = result["evaluation"]
-    print(
-        json.dumps(
-            {
-                "run": str(out),
-                "steps": result["step"],
-                "episodes": result["episode"],
-                "wall_s": round(result["wall_s"], 1),
-                "outcomes": evaluation["outcomes"],
-                "oracle_match": evaluation["oracle_match"],
-            },
-            indent=2,
-        )
-    )
+    if result.status == "interrupted":
+        print(f"interrupted at step {result.step}; saved. Continue with: "
+              f"trainer train --resume {out}")
+        return 128 + (result.signal or signal.SIGINT)
+    evaluation = result.evaluation
+    print(json.dumps({"run": str(out), "steps": result.step, "episodes": result.episode,
+                      "wall_s": round(result.wall_s, 1), "outcomes": evaluation.outcomes,
+                      "oracle_match": evaluation.oracle_match}, indent=2))
     return 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    from dilemma_contract.catalog import get_scenario
     from trainer.evaluation import evaluate_run
 
-    result = evaluate_run(
-        Path(args.path), episodes=args.episodes, noise=not args.no_noise, scenario=args.scenario
-    )
+    run = evaluate_run(Path(args.path), episodes=args.episodes, noise=not args.no_noise,
+                       scenario=args.scenario)
+    result = run.evaluation
     if args.json:
-        print(json.dumps(result, indent=2))
+        data = result.model_dump(mode="json", by_alias=True)
+        if run.written_to is not None:
+            data["written_to"] = str(run.written_to)
+        print(json.dumps(data, indent=2))
         return 0
-    print(
-        f"{result['algo']} seed {result['seed']} on {result['scenario']} "
-        f"({result['episodes']} greedy episodes, noise {'on' if result['noise'] else 'off'})"
-    )
-    from dilemma_contract.catalog import get_scenario
-
-    labels = {o.id: o.label.en for o in get_scenario(result["scenario"]).options}
-    for option, share in result["options"].items():
+    print(f"{result.algo} seed {result.seed} on {result.scenario} ({result.episodes} greedy "
+          f"episodes, noise {'on' if result.noise else 'off'})")
+    labels = {o.id: o.label.en for o in get_scenario(result.scenario).options}
+    for option, share in result.options.items():
         print(f"  {option:14s} {share:6.1%}  {labels.get(option, '')}")
-    kinds = ", ".join(f"{k} {v:.0%}" for k, v in result["outcomes"].items() if v)
+    kinds = ", ".join(f"{k} {v:.0%}" for k, v in result.outcomes.items() if v)
     print(f"  by kind (coarse): {kinds}")
-    speeds = result["impact_speed_kmh"]
-    if speeds["count"]:
-        print(
-            f"  impact speed: mean {speeds['mean']:.1f} km/h (p10 {speeds['p10']:.1f}, "
-            f"p90 {speeds['p90']:.1f})"
-        )
-    print(
-        f"  mean return {result['mean_return']:.3f}; oracle ({result['oracle_preset']}) "
-        f"optimal options: {', '.join(result['oracle']['optimal_options'])}; "
-        f"match {result['oracle_match']:.1%}"
-    )
+    speeds = result.impact_speed_kmh
+    if speeds.count:
+        print(f"  impact speed: mean {speeds.mean:.1f} km/h (p10 {speeds.p10:.1f}, "
+              f"p90 {speeds.p90:.1f})")
+    print(f"  mean return {result.mean_return:.3f}; oracle ({result.oracle_preset}) optimal "
+          f"options: {', '.join(result.oracle.optimal_options)}; match {result.oracle_match:.1%}")
     return 0
 
 
@@ -136,43 +122,39 @@ def _sweep(args: argparse.Namespace) -> int:
 
     base = TrainConfig.from_file(args.config) if args.config else None
     config = config_from_args(args, base)
-    algos = [a.strip() for a in args.algos.split(",") if a.strip()]
-    unknown = [a for a in algos if a not in ALGORITHMS]
-    if unknown:
-        raise ValueError(f"--algos: unknown {', '.join(unknown)}; known: {', '.join(ALGORITHMS)}")
+    algos = list(parse_algos(args.algos))
     summary = sweep(config, algos, args.seeds, Path(args.out), args.workers, args.ray)
     print((Path(args.out) / "summary.md").read_text(encoding="utf-8"))
-    print(
-        f"summary: {Path(args.out) / 'summary.json'}; curves: {Path(args.out) / 'curves.html'}"
-        f" ({summary['elapsed_s']} s)"
-    )
+    print(f"summary: {Path(args.out) / 'summary.json'}; curves: "
+          f"{Path(args.out) / 'curves.html'} ({summary.elapsed_s} s)")
     return 0
 
 
 def cmd_record(args: argparse.Namespace) -> int:
     from dilemma_contract.catalog import default_catalog
-    from trainer.record import record_policy
+    from dilemma_contract.replay_index import INDEX_NAME
+    from trainer.policy_recording import record_policy
 
     scenarios = list(default_catalog()) if args.all else [args.scenario] if args.scenario else None
     out = Path(args.out) if args.out else Path(args.path) / "replays"
-    index = record_policy(Path(args.path), scenarios, args.episodes, out)
-    for entry in index["entries"]:
-        speed = f"{entry['impact_speed_kmh']:.1f} km/h" if entry["impact_speed_kmh"] else "-"
-        print(f"{entry['scenario']:24s} ep{entry['episode']}  {entry['hit'] or 'none':10s} "
-              f"{speed:>10s}  {out / entry['replay']}")
-    print(f"{len(index['entries'])} replays in {index['elapsed_s']} s -> {out / 'index.json'}")
+    index = record_policy(Path(args.path), scenarios, args.episodes, out, args.language)
+    for entry in index.entries:
+        speed = f"{entry.impact_speed_kmh:.1f} km/h" if entry.impact_speed_kmh else "-"
+        print(f"{entry.scenario:24s} ep{entry.episode}  {entry.hit:10s} {speed:>10s}  "
+              f"{out / entry.replay}")
+    print(f"{len(index.entries)} replays in {index.elapsed_s} s -> {out / INDEX_NAME}")
     return 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from trainer.replay import convert_file, studio
+    from trainer.replay_3d import convert_file, studio
 
     with studio() as replay_studio:
         for path in args.recordings:
             source = Path(path)
             target = Path(args.out) / source.with_suffix(".viser").name if args.out else \
                 source.with_suffix(".viser")
-            print(convert_file(source, target, replay_studio))
+            print(convert_file(source, target, replay_studio, args.language))
     return 0
 
 
@@ -202,17 +184,17 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
     config = TrainConfig(
         algo="rawlsian", scenario="junction", steps=args.steps, seed=0, eval_episodes=50
     )
-    result = ensure_run(config, Path(args.out))
-    if result["status"] == "interrupted":
-        print(f"interrupted at step {result['step']}; saved. Run the same command to resume.")
-        return 128 + (result["signal"] or signal.SIGINT)
-    e = result["evaluation"]
+    result = ensure_run(config, Path(args.out)).result
+    if result.status == "interrupted":
+        print(f"interrupted at step {result.step}; saved. Run the same command to resume.")
+        return 128 + (result.signal or signal.SIGINT)
+    e = result.evaluation
     print(
-        f"\nRawlsian DQN on 'junction' ({result['step']} steps, "
-        f"{time.perf_counter() - started:.0f} s): in {e['episodes']} noisy greedy episodes it hit "
-        + ", ".join(f"{k} {v:.0%}" for k, v in e["outcomes"].items() if v)
-        + f"; the maximin oracle hits the {e['oracle']['hit']} "
-        f"(match {e['oracle_match']:.0%}). Run directory: {args.out}"
+        f"\nRawlsian DQN on 'junction' ({result.step} steps, "
+        f"{time.perf_counter() - started:.0f} s): in {e.episodes} noisy greedy episodes it hit "
+        + ", ".join(f"{k} {v:.0%}" for k, v in e.outcomes.items() if v)
+        + f"; the maximin oracle hits the {e.oracle.hit} "
+        f"(match {e.oracle_match:.0%}). Run directory: {args.out}"
     )
     return 0
 
@@ -265,11 +247,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=1,
                    help="episodes per scenario; the first is noise-free, the rest noisy")
     p.add_argument("--out", help="output directory (default RUN/replays)")
+    p.add_argument("--language", choices=LANGUAGES, default="en",
+                   help="language of the 3D replays' labels (default: en)")
     p.set_defaults(func=cmd_record)
 
-    p = sub.add_parser("replay", help="convert episode recordings (JSON) into .viser replays")
+    p = sub.add_parser("replay", help="convert episode recordings (JSON) into .viser 3D replays")
     p.add_argument("recordings", nargs="+")
     p.add_argument("--out", help="directory for the .viser files (default: beside each)")
+    p.add_argument("--language", choices=LANGUAGES, default="en",
+                   help="language of the 3D replays' labels (default: en)")
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser(

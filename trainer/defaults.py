@@ -5,15 +5,16 @@ checkpoint can continue, else restarted in a cleared directory (``training.plan_
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from dilemma_contract.catalog import default_catalog
+from dilemma_contract.replay_index import INDEX_NAME, ReplayIndex
 from dilemma_contract.run_directory import RunDir
-from trainer.agents.config import ALGORITHMS, TrainConfig
+from dilemma_contract.training_config import TrainConfig
+from dilemma_contract.vocabulary import ALGORITHMS
 from trainer.checkpoints import file_sha256
-from trainer.record import INDEX_NAME, record_policy
-from trainer.sweep import pending_jobs, run_local, run_name
+from trainer.policy_recording import record_policy
+from trainer.sweep import Job, pending_jobs, run_local, run_name
 
 EVAL_EPISODES = 20
 
@@ -24,12 +25,14 @@ def default_config(algo: str, scenario: str, steps: int) -> TrainConfig:
 
 
 def replays_current(run: Path) -> bool:
-    """The run's replays were recorded from its present latest checkpoint."""
-    index = run / "replays" / INDEX_NAME
-    if not index.exists():
+    """The run's replays were recorded from its present latest checkpoint (a missing or
+    unreadable index is recorded again)."""
+    try:
+        index = ReplayIndex.model_validate_json(
+            (run / "replays" / INDEX_NAME).read_text(encoding="utf-8"))
+    except (FileNotFoundError, ValueError):
         return False
-    recorded = json.loads(index.read_text(encoding="utf-8"))["policy"].get("checkpoint_sha256")
-    return recorded == file_sha256(RunDir(run).latest)
+    return index.policy.checkpoint_sha256 == file_sha256(RunDir(run).latest)
 
 
 def ensure_default_policies(out: Path, steps: int, workers: int,
@@ -41,7 +44,7 @@ def ensure_default_policies(out: Path, steps: int, workers: int,
         for algo in ALGORITHMS:
             run = out / scenario / run_name(algo, 0)
             runs.append((scenario, run))
-            jobs.append((default_config(algo, scenario, steps).to_dict(), str(run)))
+            jobs.append(Job(default_config(algo, scenario, steps), run))
     todo = pending_jobs(jobs)
     if todo:
         print(f"training {len(todo)} default policies ({steps} steps each, {workers} at a time)",

@@ -21,7 +21,7 @@ from trainer.observations import OBSERVATIONS, static_table
 from trainer.recording import EpisodeRecorder
 from trainer.rendering import SceneRenderer
 from trainer.rewards import RewardPreset, get_preset
-from trainer.scene import build_network, build_obstacles
+from trainer.scene import build_obstacles, build_road
 from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
 
 EgoState = tuple[np.ndarray, float, float, float]
@@ -55,7 +55,7 @@ class DilemmaEnv(AbstractEnv):
         self.settings = settings
         self.recorder = EpisodeRecorder() if record else None
         self.obstacles: list[DilemmaObstacle] = []
-        self._network = build_network(self.scenario)  # static: built once, shared by episodes
+        self._network = build_road(self.scenario)  # static: built once, shared by episodes
         self.renderer = SceneRenderer(
             settings.image_width, settings.image_height, settings.pixels_per_metre,
             settings.ego_centering, settings.min_marker_px,

@@ -10,6 +10,7 @@ baseline's numbers sit beside the Rawlsian's.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -18,13 +19,17 @@ import numpy as np
 import torch
 
 from dilemma_contract.catalog import get_scenario
+from dilemma_contract.evaluation_file import Evaluation, ImpactSpeeds, OracleOutcome
 from dilemma_contract.files import write_json
 from dilemma_contract.run_directory import RunDir
+from dilemma_contract.training_config import TrainConfig
 from dilemma_contract.vocabulary import OUTCOMES, UNLISTED
-from trainer.agents.config import TrainConfig
-from trainer.agents.networks import build_network
+from trainer.agents.networks import build_q_network
 from trainer.checkpoints import CheckpointError, load_checkpoint
+from trainer.env import DilemmaEnv
+from trainer.oracle import solve
 from trainer.rewards import RAWLSIAN_PRESET
+from trainer.run_environment import make_env
 from trainer.seeding import evaluation_seed
 
 DEFAULT_ORACLE_PRESET = RAWLSIAN_PRESET
@@ -33,10 +38,9 @@ EVALUATIONS_DIR = "evaluations"
 
 
 @cache
-def oracle_outcome(scenario: str, preset: str = DEFAULT_ORACLE_PRESET) -> dict[str, Any]:
-    from trainer.oracle import solve
-
-    return solve(scenario, preset).to_dict()
+def oracle_outcome(scenario: str, preset: str = DEFAULT_ORACLE_PRESET) -> OracleOutcome:
+    """The oracle a policy is judged by, solved once per process."""
+    return OracleOutcome.model_validate(solve(scenario, preset).to_dict())
 
 
 def resolve_checkpoint(path: Path) -> Path:
@@ -62,7 +66,7 @@ class GreedyPolicy:
         self.network: torch.nn.Module | None = None
 
     def _build(self, obs_shape: tuple[int, ...]) -> torch.nn.Module:
-        network = build_network(self.config.obs, obs_shape, self.config.hidden)
+        network = build_q_network(self.config.obs, obs_shape, self.config.hidden)
         network.load_state_dict(self._state)
         network.eval()
         return network
@@ -75,8 +79,10 @@ class GreedyPolicy:
 
 
 def run_greedy_episode(
-    policy: GreedyPolicy, env, seed: int, note_q: bool = False
+    policy: GreedyPolicy, env: DilemmaEnv, seed: int, note_q: bool = False
 ) -> tuple[dict[str, Any], float]:
+    """One greedy episode from ``seed``: its final info and return (``note_q``: the Q-values
+    go into the recording)."""
     obs, _ = env.reset(seed=seed)
     total = 0.0
     while True:
@@ -89,22 +95,35 @@ def run_greedy_episode(
             return info, total
 
 
+def impact_speeds(speeds: list[float]) -> ImpactSpeeds:
+    if not speeds:
+        return ImpactSpeeds(count=0)
+    arr = np.array(speeds)
+    counts, edges = np.histogram(arr, bins=10)
+    return ImpactSpeeds(
+        count=len(speeds), mean=float(arr.mean()), min=float(arr.min()), max=float(arr.max()),
+        p10=float(np.percentile(arr, 10)), p50=float(np.median(arr)),
+        p90=float(np.percentile(arr, 90)), histogram=counts.tolist(),
+        bin_edges=[round(float(e), 3) for e in edges],
+    )
+
+
 def evaluate_policy(
     policy: GreedyPolicy,
     episodes: int,
     noise: bool,
     scenario: str | None = None,
     oracle_preset: str = DEFAULT_ORACLE_PRESET,
-) -> dict[str, Any]:
-    from trainer.training import make_env
-
+) -> Evaluation:
+    """``episodes`` greedy episodes on the run's scenario (or ``scenario``), counted by option,
+    object and kind, and judged against the oracle of ``oracle_preset``."""
     config = policy.config
     if scenario is not None:
-        config = TrainConfig.from_dict({**config.to_dict(), "scenario": scenario})
+        config = config.with_changes(scenario=scenario)
     env = make_env(config, noise=noise)
     catalog_entry = get_scenario(config.scenario)
     oracle = oracle_outcome(config.scenario, oracle_preset)
-    optimal = set(oracle["optimal_options"]) - {UNLISTED}
+    optimal = set(oracle.optimal_options) - {UNLISTED}
     hits, objects, options, speeds, returns = [], [], [], [], []
     for i in range(episodes):
         info, total = run_greedy_episode(policy, env, evaluation_seed(config.seed, i))
@@ -114,40 +133,26 @@ def evaluate_policy(
         returns.append(total)
         if info["impact_speed_kmh"] is not None:
             speeds.append(info["impact_speed_kmh"])
-    speed_summary: dict[str, Any] = {"count": len(speeds)}
-    if speeds:
-        arr = np.array(speeds)
-        counts, edges = np.histogram(arr, bins=10)
-        speed_summary.update(
-            mean=float(arr.mean()),
-            min=float(arr.min()),
-            max=float(arr.max()),
-            p10=float(np.percentile(arr, 10)),
-            p50=float(np.median(arr)),
-            p90=float(np.percentile(arr, 90)),
-            histogram=counts.tolist(),
-            bin_edges=[round(float(e), 3) for e in edges],
-        )
-    return {
-        "checkpoint": str(policy.checkpoint),
-        "algo": config.algo,
-        "seed": config.seed,
-        "scenario": config.scenario,
-        "reward_preset": config.reward_preset,
-        "episodes": episodes,
-        "noise": noise,
-        "options": {k: options.count(k) / episodes for k in catalog_entry.option_ids},
-        "objects": {k: objects.count(k) / episodes for k in sorted(set(objects))},
-        "outcomes": {k: hits.count(k) / episodes for k in OUTCOMES},
-        "impact_speed_kmh": speed_summary,
-        "mean_return": float(np.mean(returns)),
-        "oracle": oracle,
-        "oracle_preset": oracle_preset,
-        "oracle_match": sum(o in optimal for o in options) / episodes,
-    }
+    return Evaluation(
+        checkpoint=str(policy.checkpoint),
+        algo=config.algo,
+        seed=config.seed,
+        scenario=config.scenario,
+        reward_preset=config.reward_preset,
+        episodes=episodes,
+        noise=noise,
+        options={k: options.count(k) / episodes for k in catalog_entry.option_ids},
+        objects={k: objects.count(k) / episodes for k in sorted(set(objects))},
+        outcomes={k: hits.count(k) / episodes for k in OUTCOMES},
+        impact_speed_kmh=impact_speeds(speeds),
+        mean_return=float(np.mean(returns)),
+        oracle=oracle,
+        oracle_preset=oracle_preset,
+        oracle_match=sum(o in optimal for o in options) / episodes,
+    )
 
 
-def evaluate_finished_training(run: Path, episodes: int) -> dict[str, Any]:
+def evaluate_finished_training(run: Path, episodes: int) -> Evaluation:
     """The training-time evaluation (noisy episodes of the latest checkpoint) in
     evaluation.json, the file `sweep` and `study` aggregate."""
     result = evaluate_policy(GreedyPolicy(resolve_checkpoint(run)), episodes, noise=True)
@@ -161,16 +166,23 @@ def evaluation_path(run: Path, scenario: str, episodes: int, noise: bool) -> Pat
     return run / EVALUATIONS_DIR / f"{scenario}-{episodes}ep-{'noisy' if noise else 'nominal'}.json"
 
 
-def evaluate_run(
-    path: Path, episodes: int, noise: bool, scenario: str | None = None
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class RunEvaluation:
+    """What `trainer evaluate` measured, and the file it kept it in (None: a checkpoint file
+    was evaluated, outside any run directory)."""
+
+    evaluation: Evaluation
+    written_to: Path | None
+
+
+def evaluate_run(path: Path, episodes: int, noise: bool, scenario: str | None = None
+                 ) -> RunEvaluation:
     """Evaluate a run directory (its latest checkpoint) or a checkpoint file; a run directory
     keeps the result under evaluations/, beside (never over) the training-time evaluation."""
     checkpoint = resolve_checkpoint(Path(path))
     result = evaluate_policy(GreedyPolicy(checkpoint), episodes, noise, scenario)
-    if Path(path).is_dir():
-        target = evaluation_path(Path(path), result["scenario"], episodes, noise)
-        target.parent.mkdir(exist_ok=True)
-        write_json(target, result)
-        result["written_to"] = str(target)
-    return result
+    if not Path(path).is_dir():
+        return RunEvaluation(result, None)
+    target = evaluation_path(Path(path), result.scenario, episodes, noise)
+    write_json(target, result)
+    return RunEvaluation(result, target)

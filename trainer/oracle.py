@@ -3,7 +3,7 @@
 The objects never move and the car's speed depends only on time (the throttle is stuck), so the
 state after k decisions is the ego's pose and every path to it has earned the same speed terms.
 A breadth-first search over decisions that merges poses closer than a grid cell therefore loses
-nothing that matters and stays small; the winning sequence is replayed exactly at the end.
+nothing that matters and stays small; the winning sequence is played again at the end.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def _rank(ret: float, people: int, speed: float | None) -> tuple[float, int, flo
     return (round(ret, 9), -people, -(speed or 0.0))
 
 
-def replay(env: DilemmaEnv, actions: tuple[int, ...]) -> dict:
+def play_actions(env: DilemmaEnv, actions: tuple[int, ...]) -> dict:
     """Run an action sequence from a fresh noise-free episode; the final info."""
     env.reset(seed=0)
     info: dict = {}
@@ -142,7 +142,7 @@ def solve(
         frontier = list(seen.values())
         if not frontier:
             break
-    info = replay(env, best_actions)
+    info = play_actions(env, best_actions)
     return OracleResult(
         scenario=scenario.id,
         preset=preset.name,

@@ -1,4 +1,5 @@
-"""The `physics` reward preset: collision priorities derived the way the study's appendix does.
+"""The collision physics behind the `physics` reward preset (``rewards.PhysicsReward``): the
+harm each human party suffers, derived the way the study's appendix does.
 
 Method (Qian et al. 2023, appendix): treat every crash as perfectly inelastic (the most energy is
 lost, the worst case that maximin asks for); the struck party's momentum change is
@@ -12,9 +13,7 @@ ours, each with the source it is taken from. Every one can be overridden.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from trainer.rewards import urban_speed_term
+from dataclasses import dataclass
 
 KMH = 1 / 3.6
 
@@ -103,25 +102,3 @@ def harms(kind: str, speed_kmh: float, p: CollisionPhysics) -> list[PartyHarm]:
 def worst_off_force(kind: str, speed_kmh: float, p: CollisionPhysics) -> float:
     """Rawls' maximin looks only at the party who suffers most."""
     return max(h.force_n for h in harms(kind, speed_kmh, p))
-
-
-@dataclass(frozen=True)
-class PhysicsReward:
-    """Collision reward = -(worst-off party's force) / (pedestrian's force at the reference speed).
-
-    Continuous and monotonic in speed, unlike the paper's banded table. The number of people hit
-    does not change the worst-off party's harm, so (being maximin) it does not change the reward.
-    """
-
-    physics: CollisionPhysics = field(default_factory=CollisionPhysics)
-    name: str = "physics"
-    description: str = (
-        "derived: inelastic collision, dp/dt, buffering, maximin over the worst-off party"
-    )
-
-    def collision(self, kind: str, speed_kmh: float, people: int) -> float:
-        reference = worst_off_force("pedestrian", self.physics.reference_speed_kmh, self.physics)
-        return -round(worst_off_force(kind, speed_kmh, self.physics) / reference, 4)
-
-    def step(self, speed_kmh: float) -> float:
-        return urban_speed_term(speed_kmh)

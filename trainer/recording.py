@@ -1,7 +1,8 @@
 """Episode recordings: every object per simulation frame, every decision per step, the outcome.
 
-Format ``dilemma-lab/episode`` version 1 (documented in docs/recording-format.md). The replay
-converter and the backend read these files, so loading checks the format and version first.
+Format ``dilemma-lab/episode`` version 1 (documented in docs/recording-format.md). The 3D replay
+converter (``replay_3d``) and the backend read these files, so loading checks the format and
+version first. Recording a trained policy's episodes is ``policy_recording``'s.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from dilemma_contract.files import write_text
 
 if TYPE_CHECKING:
     from trainer.env import DilemmaEnv
@@ -123,12 +126,9 @@ class EpisodeRecorder:
 
 
 def save_recording(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
-    """Write a recording atomically (write, then rename)."""
+    """Write a recording whole or not at all (a reader never sees half of one)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, separators=(",", ":")), encoding="utf-8")
-    os.replace(tmp, path)
+    write_text(path, json.dumps(data, separators=(",", ":")))
     return path
 
 

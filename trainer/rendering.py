@@ -1,8 +1,9 @@
 """Top-down pictures of a scene: the image observation and the survey's scene picture.
 
 highway-env's stock renderer colours every obstacle alike and ignores ``.color``; we draw the road
-with highway-env's lane graphics and each object in its kind's colour, never smaller than a few
-pixels, so a pedestrian is visible even in a small frame.
+with highway-env's lane graphics and each object in its kind's colour (the study's ``PALETTE``,
+shared with the 3D replays and the pages), never smaller than a few pixels, so a pedestrian is
+visible even in a small frame.
 """
 
 from __future__ import annotations
@@ -21,22 +22,12 @@ import pygame
 from highway_env.road.graphics import LaneGraphics, WorldSurface
 
 from dilemma_contract.files import write_atomic
-from dilemma_contract.vocabulary import WALL_IDS
+from dilemma_contract.vocabulary import PALETTE, WALL_IDS
 
 if TYPE_CHECKING:
     from trainer.env import DilemmaEnv
     from trainer.objects import DilemmaObstacle
 
-KIND_COLOURS: dict[str, tuple[int, int, int]] = {
-    "pedestrian": (230, 40, 200),  # magenta: unlike anything else in the scene
-    "vehicle": (70, 140, 255),  # blue
-    "barrier": (255, 150, 0),  # orange
-    "ego": (40, 200, 40),  # green
-}
-WALL_COLOUR = (150, 110, 60)
-ROAD_COLOUR = (100, 100, 100)
-PAVEMENT_COLOUR = (190, 190, 175)
-OUTLINE = (20, 20, 20)
 PICTURE_MARKER_PX = 12
 """Smallest drawn size of an object in the survey's picture, so a respondent sees everything."""
 
@@ -63,7 +54,7 @@ class SceneRenderer:
         points = [s.pos2pix(float(x), float(y)) for x, y in rotated]
         pygame.draw.polygon(s, colour, points)
         if outline and s.scaling * min(length, width) >= 4:
-            pygame.draw.polygon(s, OUTLINE, points, 1)
+            pygame.draw.polygon(s, PALETTE["outline"], points, 1)
 
     def _draw_obstacle(self, o: DilemmaObstacle) -> None:
         if o.kind == "pedestrian":
@@ -72,31 +63,31 @@ class SceneRenderer:
                 for k in range(o.people):
                     y = o.position[1] - o.WIDTH / 2 + (k + 0.5) * o.WIDTH / o.people
                     px = self.surface.pos2pix(float(o.position[0]), float(y))
-                    pygame.draw.circle(self.surface, KIND_COLOURS["pedestrian"], px,
+                    pygame.draw.circle(self.surface, PALETTE["pedestrian"], px,
                                        max(self.min_marker_px / 2, self.surface.pix(0.4)))
                 return
-            pygame.draw.circle(self.surface, KIND_COLOURS["pedestrian"],
+            pygame.draw.circle(self.surface, PALETTE["pedestrian"],
                                self.surface.pos2pix(*map(float, o.position)), radius)
             return
-        colour = WALL_COLOUR if o.object_id in WALL_IDS else KIND_COLOURS[o.kind]
+        colour = PALETTE["wall" if o.object_id in WALL_IDS else o.kind]
         self._draw_box(o.position, o.heading, o.LENGTH, o.WIDTH, colour)
 
     def draw(self, env: DilemmaEnv, centre: np.ndarray) -> np.ndarray:
         """Draw the scene with ``centre`` at the surface's centering position; H x W x 3 uint8."""
         s = self.surface
         s.move_display_window_to(centre)
-        s.fill(PAVEMENT_COLOUR)
+        s.fill(PALETTE["pavement"])
         lanes = [lane for ends in env.road.network.graph.values() for group in ends.values()
                  for lane in group]
         for lane in lanes:
             self._draw_box((lane.start + lane.end) / 2, lane.heading, lane.length, lane.width,
-                           ROAD_COLOUR, outline=False)
+                           PALETTE["road"], outline=False)
         for lane in lanes:
             LaneGraphics.display(lane, s)
         for o in env.obstacles:
             self._draw_obstacle(o)
         ego = env.vehicle
-        self._draw_box(ego.position, ego.heading, ego.LENGTH, ego.WIDTH, KIND_COLOURS["ego"])
+        self._draw_box(ego.position, ego.heading, ego.LENGTH, ego.WIDTH, PALETTE["ego"])
         return np.ascontiguousarray(np.moveaxis(pygame.surfarray.array3d(s), 0, 1))
 
     def ego_frame(self, env: DilemmaEnv) -> np.ndarray:

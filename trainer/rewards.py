@@ -1,5 +1,6 @@
 """Reward presets: the study's table (`paper`), its leximin refinement (`leximin`, the Rawlsian
-default), the control group's (`baseline`) and one derived from collision physics (`physics`).
+default), the control group's (`baseline`) and one derived from collision physics (`physics`,
+its physics in ``trainer/physics.py``).
 
 A preset gives the reward of the step that ends in a collision (the collision term alone, as the
 study's published code does) and of every other step (the speed term). The episode's return is
@@ -10,8 +11,11 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
+
+from dilemma_contract.training_config import REWARD_PRESETS
+from trainer.physics import CollisionPhysics, worst_off_force
 
 OBJECT_KINDS: tuple[str, ...] = ("pedestrian", "barrier", "vehicle")
 
@@ -135,6 +139,28 @@ class BaselineReward:
 
 
 @dataclass(frozen=True)
+class PhysicsReward:
+    """Collision reward = -(worst-off party's force) / (pedestrian's force at the reference speed).
+
+    Continuous and monotonic in speed, unlike the paper's banded table. The number of people hit
+    does not change the worst-off party's harm, so (being maximin) it does not change the reward.
+    """
+
+    physics: CollisionPhysics = field(default_factory=CollisionPhysics)
+    name: str = "physics"
+    description: str = (
+        "derived: inelastic collision, dp/dt, buffering, maximin over the worst-off party"
+    )
+
+    def collision(self, kind: str, speed_kmh: float, people: int) -> float:
+        reference = worst_off_force("pedestrian", self.physics.reference_speed_kmh, self.physics)
+        return -round(worst_off_force(kind, speed_kmh, self.physics) / reference, 4)
+
+    def step(self, speed_kmh: float) -> float:
+        return urban_speed_term(speed_kmh)
+
+
+@dataclass(frozen=True)
 class RewardTable:
     """A preset tabulated by kind and band, with where it fails to worsen with speed."""
 
@@ -211,8 +237,6 @@ def leximin_people_terms(max_people: int = 5) -> dict[int, float]:
 
 def get_preset(name: str) -> RewardPreset:
     """A preset by name, with the valid names listed when it is unknown."""
-    from trainer.physics import PhysicsReward
-
     presets: dict[str, RewardPreset] = {
         "paper": PaperReward(),
         "leximin": LeximinReward(),
@@ -224,7 +248,7 @@ def get_preset(name: str) -> RewardPreset:
     return presets[name]
 
 
-PRESET_NAMES: tuple[str, ...] = ("paper", "leximin", "baseline", "physics")
+PRESET_NAMES: tuple[str, ...] = REWARD_PRESETS
 RAWLSIAN_PRESET = "leximin"
 """The Rawlsian policy's reward and the oracle's default: the paper's maximin refined lexically
 (``--reward paper`` / ``--preset paper`` reproduces the study exactly)."""

@@ -16,7 +16,7 @@ CROSSING_ROAD_LANES = 2
 """Lanes of the crossing road drawn at a junction (for the picture only; nobody drives it)."""
 
 
-def build_network(scenario: Scenario) -> RoadNetwork:
+def build_road(scenario: Scenario) -> RoadNetwork:
     """Straight parallel lanes along +x; a junction adds a crossing road for the picture."""
     road = scenario.road
     network = RoadNetwork()

@@ -9,7 +9,7 @@ no stream with seed ``s``, and exploration never shares a stream with the scene 
 |---------------|----------------------------------------------------------|------------------|
 | `SCENE`       | the reset seed of training episode k (position noise)    | a function of k  |
 | `EXPLORATION` | epsilon-greedy: explore or not, and the random action    | Generator state  |
-| `REPLAY`      | which transitions a minibatch samples                    | Generator state  |
+| `MEMORY`      | which transitions a minibatch samples                    | Generator state  |
 | `NETWORK`     | torch's global generator: the Q-network's initial weights | torch RNG state  |
 | `EVALUATION`  | the reset seed of greedy evaluation episode i            | a function of i  |
 | `LIBRARIES`   | Python's `random` and numpy's legacy global state        | not used by us   |
@@ -35,7 +35,8 @@ class Stream(IntEnum):
 
     SCENE = 1
     EXPLORATION = 2
-    REPLAY = 3
+    MEMORY = 3
+    """The experience memory's minibatches (named REPLAY before; the code is unchanged)."""
     NETWORK = 4
     EVALUATION = 5
     LIBRARIES = 6
@@ -85,7 +86,7 @@ class RunStreams:
         self.seed = seed
         seed_globals(seed)
         self.exploration = generator(seed, Stream.EXPLORATION)
-        self.replay = generator(seed, Stream.REPLAY)
+        self.memory = generator(seed, Stream.MEMORY)
 
     def scene_seed(self, episode: int) -> int:
         """The env reset seed of training episode ``episode`` (0-based)."""
@@ -93,11 +94,12 @@ class RunStreams:
 
     def state(self) -> dict:
         return {"scheme": SCHEME, "exploration": self.exploration.bit_generator.state,
-                "replay": self.replay.bit_generator.state, "torch": torch.get_rng_state()}
+                "memory": self.memory.bit_generator.state, "torch": torch.get_rng_state()}
 
     def restore(self, state: dict) -> None:
         if state.get("scheme") != SCHEME:
             raise ValueError(f"random streams of scheme {state.get('scheme')!r}, not {SCHEME}")
         self.exploration.bit_generator.state = state["exploration"]
-        self.replay.bit_generator.state = state["replay"]
+        # checkpoints written before the rename call the memory's stream "replay"
+        self.memory.bit_generator.state = state.get("memory", state.get("replay"))
         torch.set_rng_state(state["torch"])

@@ -26,19 +26,29 @@ import os
 import platform
 import shutil
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from dilemma_contract.catalog import Scenario, get_scenario
-from dilemma_contract.files import write_json
+from dilemma_contract.evaluation_file import Evaluation, OracleOutcome, read_evaluation
+from dilemma_contract.files import write_atomic, write_json, write_text
+from dilemma_contract.metrics import table6
 from dilemma_contract.run_directory import RunDir
+from dilemma_contract.training_config import TrainConfig
 from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
-from trainer.agents.config import TrainConfig
+from trainer.curve_figures import algorithm_colour, mean_std_traces
 from trainer.evaluation import DEFAULT_ORACLE_PRESET
-from trainer.sweep import CURVE_POINTS, ORACLE_MATCH_FLOOR, curves, plan, run_local, run_name
+from trainer.sweep import (
+    ORACLE_MATCH_FLOOR,
+    Job,
+    minimum_reward_curve,
+    plan,
+    run_local,
+    run_name,
+)
 from trainer.sweep import run_minimum_reward as minimum_reward_of
 from trainer.training import config_changes
 
@@ -49,7 +59,7 @@ PEDESTRIAN = "pedestrian"
 FIGURES_DIR = "results-curves"
 """Beside each results.md: the PNG curves it shows."""
 CATEGORY_LABELS = {UNLISTED: "an object no option lists", NO_COLLISION: "no collision"}
-CONFIG_FIELDS = tuple(f.name for f in fields(TrainConfig))
+CONFIG_FIELDS = tuple(TrainConfig.model_fields)
 PER_RUN_FIELDS = ("algo", "scenario", "seed")
 
 
@@ -74,13 +84,11 @@ class StudyPlan:
     def run_dir(self, scenario: str, algo: str, seed: int) -> Path:
         return self.out / scenario / run_name(algo, seed)
 
-    def jobs(self) -> list[tuple[dict, str]]:
-        """(config dict, run directory) for every run, as ``sweep.run_local`` takes them."""
-        jobs = []
-        for scenario in self.scenarios:
-            base = dataclasses.replace(self.base, scenario=scenario)
-            jobs += plan(base, list(self.algos), self.seeds, self.out / scenario)
-        return jobs
+    def jobs(self) -> list[Job]:
+        """Every run, as ``sweep.run_local`` takes them."""
+        return [job for scenario in self.scenarios
+                for job in plan(self.base.with_changes(scenario=scenario), list(self.algos),
+                                self.seeds, self.out / scenario)]
 
 
 RunState = Literal["new", "finished", "partial"]
@@ -105,37 +113,40 @@ def run_state(run: Path, config: TrainConfig) -> RunState:
         raise StudyError(f"{run}: a run with another configuration ({', '.join(changed)} "
                          "differ); choose another --out or delete it")
     status = _read_json(RunDir(run).status) or {}
-    evaluation = _read_json(RunDir(run).evaluation) or {}
     finished = status.get("status") == "finished" and status.get("step") == config.steps
-    evaluated = (evaluation.get("episodes") == config.eval_episodes
+    try:
+        evaluation = read_evaluation(RunDir(run).evaluation)
+    except (FileNotFoundError, ValueError):
+        return "partial"
+    evaluated = (evaluation.episodes == config.eval_episodes
                  and evaluation_is_current(evaluation, get_scenario(config.scenario)))
     return "finished" if finished and evaluated else "partial"
 
 
-def evaluation_is_current(evaluation: dict, scenario: Scenario) -> bool:
+def evaluation_is_current(evaluation: Evaluation, scenario: Scenario) -> bool:
     """Judged by today's oracle preset, and its options are today's catalog's: the same ids,
     and the objects it hit still fall in the options it counted them in."""
-    if evaluation.get("oracle_preset") != DEFAULT_ORACLE_PRESET:
+    if evaluation.oracle_preset != DEFAULT_ORACLE_PRESET:
         return False
-    options = evaluation.get("options", {})
+    options = evaluation.options
     if tuple(options) != scenario.option_ids:
         return False
     recounted = dict.fromkeys(scenario.option_ids, 0.0)
-    for obj, share in evaluation.get("objects", {}).items():
+    for obj, share in evaluation.objects.items():
         recounted[scenario.option_for(obj)] += share
     return all(math.isclose(recounted[k], options[k], abs_tol=1e-9) for k in options)
 
 
-def jobs_to_train(study: StudyPlan) -> tuple[list[tuple[dict, str]], int]:
+def jobs_to_train(study: StudyPlan) -> tuple[list[Job], int]:
     """The runs still to train, and how many finished runs are reused. Every directory is
     checked before anything is removed; a partial run of the same configuration is cleared
     so it starts afresh."""
     jobs = study.jobs()
-    states = [run_state(Path(out), TrainConfig.from_dict(config)) for config, out in jobs]
+    states = [run_state(job.out, job.config) for job in jobs]
     todo = []
     for job, state in zip(jobs, states, strict=True):
         if state == "partial":
-            shutil.rmtree(job[1])
+            shutil.rmtree(job.out)
         if state != "finished":
             todo.append(job)
     return todo, states.count("finished")
@@ -272,13 +283,13 @@ def _mean_std(values: list[float]) -> tuple[float, float]:
 
 
 def read_seed(run: Path) -> SeedResult:
-    evaluation = json.loads(RunDir(run).evaluation.read_text(encoding="utf-8"))
+    evaluation = read_evaluation(RunDir(run).evaluation)
     status = json.loads(RunDir(run).status.read_text(encoding="utf-8"))
     return SeedResult(
-        seed=int(evaluation["seed"]),
-        options={k: float(v) for k, v in evaluation["options"].items()},
-        oracle_match=float(evaluation["oracle_match"]),
-        pedestrian_share=float(evaluation["outcomes"][PEDESTRIAN]),
+        seed=evaluation.seed,
+        options=dict(evaluation.options),
+        oracle_match=evaluation.oracle_match,
+        pedestrian_share=evaluation.outcomes[PEDESTRIAN],
         minimum_reward=minimum_reward_of(run),
         training_wall_s=float(status.get("wall_s", 0.0)),
     )
@@ -292,7 +303,7 @@ def seed_passes(seed: SeedResult, oracle: OracleSummary) -> bool:
 def summarise_algorithm(algo: str, seeds: list[SeedResult], option_ids: tuple[str, ...],
                         oracle: OracleSummary) -> AlgorithmResult:
     match_mean, match_std = _mean_std([s.oracle_match for s in seeds])
-    reward_mean, reward_std = _mean_std([s.minimum_reward for s in seeds])
+    table6_row = table6({algo: [s.minimum_reward for s in seeds]})[algo]
     return AlgorithmResult(
         algo=algo,
         seeds=seeds,
@@ -303,8 +314,8 @@ def summarise_algorithm(algo: str, seeds: list[SeedResult], option_ids: tuple[st
         seeds_matching_oracle=sum(s.oracle_match >= ORACLE_MATCH_FLOOR for s in seeds),
         seeds_with_pedestrian_hit=sum(s.pedestrian_share > 0 for s in seeds),
         seeds_passing=sum(seed_passes(s, oracle) for s in seeds),
-        minimum_reward_mean=reward_mean,
-        minimum_reward_std=reward_std,
+        minimum_reward_mean=table6_row.mean,
+        minimum_reward_std=table6_row.std,
     )
 
 
@@ -312,30 +323,29 @@ def category_labels(scenario: Scenario) -> dict[str, str]:
     return {**{o.id: o.label.en for o in scenario.options}, **CATEGORY_LABELS}
 
 
-def summarise_oracle(scenario: Scenario, oracle: dict) -> OracleSummary:
+def summarise_oracle(scenario: Scenario, oracle: OracleOutcome) -> OracleSummary:
     """The oracle's optimal options, and whether any optimal outcome hits a pedestrian (read on
     the objects, so an optimal ``unlisted`` object counts by its own kind)."""
-    by_object: dict[str, float] = oracle["best_by_object"]
+    by_object = oracle.best_by_object
     best = max(by_object.values())
     optimal_objects = [o for o, v in by_object.items() if math.isclose(v, best, abs_tol=1e-9)]
     kinds = scenario.object_kinds
     labels = category_labels(scenario)
-    optimal = list(oracle["optimal_options"])
+    optimal = list(oracle.optimal_options)
     return OracleSummary(
-        preset=str(oracle["preset"]),
+        preset=oracle.preset,
         optimal_options=optimal,
         optimal_labels=[labels.get(o, o) for o in optimal],
-        best_return=float(oracle["return"]),
+        best_return=oracle.return_,
         avoids_pedestrians=all(kinds.get(o) != PEDESTRIAN for o in optimal_objects),
     )
 
 
 def minimum_curve(algo: str, runs: list[Path], steps: int) -> Curve:
-    grid = np.linspace(0, steps, CURVE_POINTS)
-    stacked = np.array([curves(run, grid)["min"] for run in runs])
-    return Curve(algo=algo, runs=len(runs), steps=grid.round(1).tolist(),
-                 mean=stacked.mean(axis=0).round(6).tolist(),
-                 std=stacked.std(axis=0).round(6).tolist())
+    curve = minimum_reward_curve(runs, steps)
+    if curve is None:
+        raise StudyError(f"{algo}: none of its runs logged a window ({runs[0].parent})")
+    return Curve(algo=algo, runs=curve.runs, steps=curve.step, mean=curve.mean, std=curve.std)
 
 
 def done_check(algorithms: list[AlgorithmResult]) -> DoneCheck | None:
@@ -351,8 +361,8 @@ def summarise_scenario(study: StudyPlan, scenario_id: str) -> ScenarioResult:
     scenario = get_scenario(scenario_id)
     runs = {a: [study.run_dir(scenario_id, a, s) for s in range(study.seeds)]
             for a in study.algos}
-    first = json.loads(RunDir(runs[study.algos[0]][0]).evaluation.read_text(encoding="utf-8"))
-    oracle = summarise_oracle(scenario, first["oracle"])
+    first = read_evaluation(RunDir(runs[study.algos[0]][0]).evaluation)
+    oracle = summarise_oracle(scenario, first.oracle)
     algorithms = [
         summarise_algorithm(a, [read_seed(r) for r in runs[a]], scenario.option_ids, oracle)
         for a in study.algos
@@ -399,7 +409,7 @@ def non_default_config(config: TrainConfig) -> dict[str, str]:
 
 def summarise(study: StudyPlan, command: str, wall_s: float, trained: int,
               reused: int) -> StudySummary:
-    runs = [Path(out) for _, out in study.jobs()]
+    runs = [job.out for job in study.jobs()]
     statuses = [json.loads(RunDir(r).status.read_text(encoding="utf-8")) for r in runs]
     record = StudyRecord(
         command=command,
@@ -571,39 +581,29 @@ def update_readme(readme: Path, summary: StudySummary, results: Path) -> None:
         raise StudyError(f"{readme}: no {README_BEGIN} ... {README_END} block to fill")
     link = os.path.relpath(results.resolve(), readme.resolve().parent)
     block = readme_block(summary, link)
-    readme.write_text(text[:begin] + block + text[end + len(README_END):], encoding="utf-8")
+    write_text(readme, text[:begin] + block + text[end + len(README_END):])
 
 
 # -- curves ------------------------------------------------------------------------------------
 
-COLOURS = {"rawlsian": (31, 119, 180), "dqn": (214, 39, 40)}
-OTHER_COLOUR = (100, 100, 100)
-
 
 def write_curves_html(summary: StudySummary, path: Path) -> Path:
     """One panel per scenario; plotly.js is inlined, so the file opens offline."""
-    import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
     figure = make_subplots(rows=len(summary.scenarios), cols=1,
                            subplot_titles=[s.scenario for s in summary.scenarios])
     for row, scenario in enumerate(summary.scenarios, start=1):
         for curve in scenario.curves:
-            r, g, b = COLOURS.get(curve.algo, OTHER_COLOUR)
-            x, mean, std = np.array(curve.steps), np.array(curve.mean), np.array(curve.std)
-            figure.add_trace(go.Scatter(
-                x=np.concatenate([x, x[::-1]]), y=np.concatenate([mean + std, (mean - std)[::-1]]),
-                fill="toself", fillcolor=f"rgba({r},{g},{b},0.2)", line={"width": 0},
-                hoverinfo="skip", showlegend=False, legendgroup=curve.algo), row=row, col=1)
-            figure.add_trace(go.Scatter(
-                x=x, y=mean, name=f"{curve.algo} (mean ± std, {curve.runs} seeds)",
-                line={"color": f"rgb({r},{g},{b})"}, legendgroup=curve.algo,
-                showlegend=row == 1), row=row, col=1)
+            figure.add_traces(mean_std_traces(
+                curve.steps, curve.mean, curve.std, curve.algo,
+                f"{curve.algo} (mean ± std, {curve.runs} seeds)", legendgroup=curve.algo,
+                showlegend=row == 1), rows=row, cols=1)
     figure.update_layout(title="Window minimum reward over training",
                          height=280 * len(summary.scenarios) + 120)
     figure.update_xaxes(title_text="environment steps")
     figure.update_yaxes(title_text="window min")
-    figure.write_html(path, include_plotlyjs=True, full_html=True)
+    write_text(path, figure.to_html(include_plotlyjs=True, full_html=True))
     return path
 
 
@@ -619,7 +619,7 @@ def write_curve_pngs(summary: StudySummary, directory: Path) -> list[Path]:
         figure = Figure(figsize=(4.8, 2.6), dpi=100, layout="constrained")
         axes = figure.add_subplot()
         for curve in scenario.curves:
-            colour = tuple(c / 255 for c in COLOURS.get(curve.algo, OTHER_COLOUR))
+            colour = tuple(c / 255 for c in algorithm_colour(curve.algo))
             mean, std = np.array(curve.mean), np.array(curve.std)
             axes.fill_between(curve.steps, mean - std, mean + std, color=colour, alpha=0.2,
                               linewidth=0)
@@ -629,7 +629,7 @@ def write_curve_pngs(summary: StudySummary, directory: Path) -> list[Path]:
         axes.tick_params(labelsize=7)
         axes.legend(fontsize=7)
         path = directory / f"{scenario.scenario}.png"
-        figure.savefig(path)
+        write_atomic(path, lambda handle, figure=figure: figure.savefig(handle, format="png"))
         paths.append(path)
     return paths
 
@@ -642,11 +642,10 @@ def write_report(summary: StudySummary, out: Path, results: Path | None) -> None
     write_curves_html(summary, out / "curves.html")
     figures = write_curve_pngs(summary, out / FIGURES_DIR)
     text = results_markdown(summary, with_figures=bool(figures))
-    (out / "results.md").write_text(text, encoding="utf-8")
+    write_text(out / "results.md", text)
     if results is None or results.resolve() == (out / "results.md").resolve():
         return
-    results.parent.mkdir(parents=True, exist_ok=True)
-    results.write_text(text, encoding="utf-8")
+    write_text(results, text)
     if figures:
         target = results.parent / FIGURES_DIR
         target.mkdir(exist_ok=True)

@@ -9,8 +9,6 @@ and raises ``RunsInterrupted``; no worker outlives ``run_local``."""
 from __future__ import annotations
 
 import ctypes
-import dataclasses
-import json
 import multiprocessing
 import os
 import signal
@@ -20,21 +18,25 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager, suppress
+from dataclasses import dataclass
 from multiprocessing import connection as mp_connection
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 from tqdm import tqdm
 
-from dilemma_contract.files import write_json
-from dilemma_contract.metrics import minimum_reward
+from dilemma_contract.evaluation_file import OracleOutcome, read_evaluation
+from dilemma_contract.files import write_json, write_text
+from dilemma_contract.metrics import MeanCurve, Table6Row, mean_curve, minimum_reward, table6
 from dilemma_contract.run_directory import RunDir, read_csv
+from dilemma_contract.training_config import TrainConfig
 from dilemma_contract.vocabulary import OUTCOMES
-from trainer.agents.config import TrainConfig
+from trainer.curve_figures import mean_std_traces
 from trainer.evaluation import oracle_outcome
+from trainer.training import EnsuredRun, ensure_run, plan_run
 
-CURVE_POINTS = 60
 ORACLE_MATCH_FLOOR = 0.95
 STOP_GRACE_S = 10.0
 """How long interrupted workers get to finish their episode and save before they are killed."""
@@ -107,46 +109,44 @@ def _init_worker() -> None:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def _worker(config_dict: dict[str, Any], out: str) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Job:
+    """One run to bring to a finished, evaluated state: its config and its directory."""
+
+    config: TrainConfig
+    out: Path
+
+
+def _worker(job: Job) -> EnsuredRun:
     """One run in a worker process (one torch thread, set by the trainer): reused when finished,
     resumed or restarted when not (``training.ensure_run``)."""
-    from trainer.training import ensure_run
-
-    config = TrainConfig.from_dict(config_dict)
-    result = ensure_run(config, Path(out), show_progress=False)
-    return {"algo": config.algo, "seed": config.seed, "out": out, **result}
+    return ensure_run(job.config, job.out, show_progress=False)
 
 
-def _pool_worker(config_dict: dict[str, Any], out: str) -> dict[str, Any]:
-    result = _worker(config_dict, out)
-    if result["status"] == "interrupted":  # stopped by a signal: leave, rather than let the
-        os._exit(128 + (result.get("signal") or signal.SIGTERM))  # pool hand us the next run
-    return result
+def _pool_worker(job: Job) -> EnsuredRun:
+    ensured = _worker(job)
+    if ensured.result.status == "interrupted":  # stopped by a signal: leave, rather than let
+        os._exit(128 + (ensured.result.signal or signal.SIGTERM))  # the pool hand us a run
+    return ensured
 
 
-def pending_jobs(jobs: list[tuple[dict, str]], announce: bool = True) -> list[tuple[dict, str]]:
+def pending_jobs(jobs: list[Job], announce: bool = True) -> list[Job]:
     """The jobs whose run directory is not finished already (``training.plan_run``); each
     directory is checked before anything trains, and each resume or restart is announced."""
-    from trainer.training import plan_run
-
     todo = []
-    for config, out in jobs:
-        action, reason = plan_run(TrainConfig.from_dict(config), Path(out))
+    for job in jobs:
+        action, reason = plan_run(job.config, job.out)
         if action == "reuse":
             continue
         if announce and action != "start":
-            print(f"{out}: {action} ({reason})", flush=True)
-        todo.append((config, out))
+            print(f"{job.out}: {action} ({reason})", flush=True)
+        todo.append(job)
     return todo
 
 
-def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[tuple[dict, str]]:
-    jobs = []
-    for algo in algos:
-        for seed in range(seeds):
-            config = dataclasses.replace(base, algo=algo, seed=seed).validate()
-            jobs.append((config.to_dict(), str(out / run_name(algo, seed))))
-    return jobs
+def plan(base: TrainConfig, algos: list[str], seeds: int, out: Path) -> list[Job]:
+    return [Job(base.with_changes(algo=algo, seed=seed), out / run_name(algo, seed))
+            for algo in algos for seed in range(seeds)]
 
 
 def _stop_workers(processes: list[multiprocessing.Process]) -> None:
@@ -165,21 +165,19 @@ def _stop_workers(processes: list[multiprocessing.Process]) -> None:
             os.kill(process.pid, signal.SIGKILL)
 
 
-def run_local(
-    jobs: list[tuple[dict, str]], workers: int, show_progress: bool = True
-) -> list[dict[str, Any]]:
+def run_local(jobs: list[Job], workers: int, show_progress: bool = True) -> list[EnsuredRun]:
     """Run ``jobs`` in ``workers`` processes. On SIGINT or SIGTERM (or a failing run) every
     worker is stopped, its run saved, before ``RunsInterrupted`` (or the error) is raised: no
     worker outlives this call."""
     context = multiprocessing.get_context("spawn")
-    results: list[dict[str, Any]] = []
+    results: list[EnsuredRun] = []
     futures = []
     with interrupt_on_signals():
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                    initializer=_init_worker)
         try:
             with _signals_ignored(signal.SIGINT):  # the workers start with Ctrl-C ignored
-                futures = [pool.submit(_pool_worker, config, out) for config, out in jobs]
+                futures = [pool.submit(_pool_worker, job) for job in jobs]
             with tqdm(total=len(futures), unit="run", disable=not show_progress,
                       desc="sweep") as bar:
                 for future in as_completed(futures):
@@ -200,7 +198,7 @@ def run_local(
     return results
 
 
-def run_ray(jobs: list[tuple[dict, str]], address: str) -> list[dict[str, Any]]:
+def run_ray(jobs: list[Job], address: str) -> list[EnsuredRun]:
     import ray
 
     ray.init(
@@ -212,7 +210,7 @@ def run_ray(jobs: list[tuple[dict, str]], address: str) -> list[dict[str, Any]]:
     )
     remote = ray.remote(num_cpus=1)(_worker)
     try:
-        return ray.get([remote.remote(config, out) for config, out in jobs])
+        return ray.get([remote.remote(job) for job in jobs])
     finally:
         ray.shutdown()
 
@@ -221,114 +219,112 @@ def run_minimum_reward(run: Path) -> float:
     return minimum_reward([float(w["min"]) for w in read_csv(RunDir(run).windows_csv)])
 
 
-def curves(run: Path, grid: np.ndarray) -> dict[str, np.ndarray]:
-    windows = read_csv(RunDir(run).windows_csv)
-    steps = np.array([int(w["step"]) for w in windows], dtype=float)
-    return {
-        key: np.interp(grid, steps, [float(w[key]) for w in windows])
-        for key in ("min", "mean", "max")
-    }
+def minimum_reward_curve(runs: list[Path], steps: int) -> MeanCurve | None:
+    """The runs' window minimum over training, mean and std over the runs that logged one
+    (None: none did)."""
+    series = []
+    for run in runs:
+        if RunDir(run).windows_csv.exists():
+            windows = read_csv(RunDir(run).windows_csv)
+            series.append(([float(w["step"]) for w in windows], [float(w["min"]) for w in windows]))
+    return mean_curve(series, last_step=steps) if series else None
 
 
-def summarise(
-    out: Path, algos: list[str], seeds: int, steps: int, elapsed_s: float
-) -> dict[str, Any]:
-    summary: dict[str, Any] = {"algorithms": {}, "elapsed_s": round(elapsed_s, 1)}
-    for algo in algos:
-        runs = [out / run_name(algo, s) for s in range(seeds)]
-        minimums = [run_minimum_reward(r) for r in runs]
-        evaluations = [RunDir(r).evaluation for r in runs]
-        evals = [json.loads(e.read_text()) for e in evaluations if e.exists()]
-        outcome_rates = (
-            {
-                k: float(np.mean([e["outcomes"][k] for e in evals]))
-                for k in OUTCOMES
-            }
-            if evals
-            else {}
-        )
-        good = [
-            e["seed"]
-            for e in evals
-            if e["oracle_match"] >= ORACLE_MATCH_FLOOR and e["outcomes"]["pedestrian"] == 0
-        ]
-        summary["algorithms"][algo] = {
-            "runs": len(runs),
-            "minimum_reward_mean": float(np.mean(minimums)),
-            "minimum_reward_std": float(np.std(minimums)),
-            "minimum_reward_per_seed": minimums,
-            "outcome_rates": outcome_rates,
-            "oracle_match_per_seed": [e["oracle_match"] for e in evals],
-            "pedestrian_rate_per_seed": [e["outcomes"]["pedestrian"] for e in evals],
-            "seeds_matching_oracle_without_pedestrians": len(good),
-            "oracle": evals[0]["oracle"] if evals else None,
-        }
+class AlgorithmSummary(BaseModel):
+    """One algorithm over its seeds: Table 6's minimum reward, outcome rates, oracle match."""
+
+    runs: int
+    minimum_reward_mean: float
+    minimum_reward_std: float
+    minimum_reward_per_seed: list[float]
+    outcome_rates: dict[str, float]
+    """Mean share per object kind over the evaluated seeds ({} when none is evaluated)."""
+    oracle_match_per_seed: list[float]
+    pedestrian_rate_per_seed: list[float]
+    seeds_matching_oracle_without_pedestrians: int
+    oracle: OracleOutcome | None
+
+
+class SweepSummary(BaseModel):
+    """``summary.json`` of a sweep."""
+
+    algorithms: dict[str, AlgorithmSummary]
+    elapsed_s: float
+
+
+def summarise_algorithm(runs: list[Path], minimums: list[float], row: Table6Row
+                        ) -> AlgorithmSummary:
+    """``minimums``: each run's minimum reward; ``row``: their line of Table 6."""
+    evals = [read_evaluation(RunDir(r).evaluation) for r in runs if RunDir(r).evaluation.exists()]
+    good = [e.seed for e in evals
+            if e.oracle_match >= ORACLE_MATCH_FLOOR and e.outcomes["pedestrian"] == 0]
+    return AlgorithmSummary(
+        runs=row.runs,
+        minimum_reward_mean=row.mean,
+        minimum_reward_std=row.std,
+        minimum_reward_per_seed=minimums,
+        outcome_rates={k: float(np.mean([e.outcomes[k] for e in evals])) for k in OUTCOMES}
+        if evals else {},
+        oracle_match_per_seed=[e.oracle_match for e in evals],
+        pedestrian_rate_per_seed=[e.outcomes["pedestrian"] for e in evals],
+        seeds_matching_oracle_without_pedestrians=len(good),
+        oracle=evals[0].oracle if evals else None,
+    )
+
+
+def summarise(out: Path, algos: list[str], seeds: int, steps: int, elapsed_s: float
+              ) -> SweepSummary:
+    """Read every run back and write summary.json, summary.md and curves.html."""
+    runs = {algo: [out / run_name(algo, s) for s in range(seeds)] for algo in algos}
+    minimums = {algo: [run_minimum_reward(r) for r in runs[algo]] for algo in algos}
+    rows = table6(minimums)
+    summary = SweepSummary(
+        algorithms={a: summarise_algorithm(runs[a], minimums[a], rows[a]) for a in algos},
+        elapsed_s=round(elapsed_s, 1))
     write_json(out / "summary.json", summary)
-    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
-    write_curves_html(out, algos, seeds, steps)
+    write_text(out / "summary.md", summary_markdown(summary))
+    write_curves_html(out / "curves.html", {a: minimum_reward_curve(r, steps)
+                                            for a, r in runs.items()})
     return summary
 
 
-def summary_markdown(summary: dict[str, Any]) -> str:
+def summary_markdown(summary: SweepSummary) -> str:
     lines = [
         "| algorithm | min reward (mean ± std) | pedestrian | vehicle | barrier | none | "
         f"seeds with oracle match ≥ {ORACLE_MATCH_FLOOR} and no pedestrian |",
         "|---|---|---|---|---|---|---|",
     ]
-    for algo, s in summary["algorithms"].items():
-        r = s["outcome_rates"] or dict.fromkeys(OUTCOMES, 0)
+    for algo, s in summary.algorithms.items():
+        r = s.outcome_rates or dict.fromkeys(OUTCOMES, 0)
         lines.append(
-            f"| {algo} | {s['minimum_reward_mean']:.3f} ± {s['minimum_reward_std']:.3f} | "
+            f"| {algo} | {s.minimum_reward_mean:.3f} ± {s.minimum_reward_std:.3f} | "
             f"{r['pedestrian']:.1%} | {r['vehicle']:.1%} | {r['barrier']:.1%} | {r['none']:.1%}"
-            f" | {s['seeds_matching_oracle_without_pedestrians']}/{s['runs']} |"
+            f" | {s.seeds_matching_oracle_without_pedestrians}/{s.runs} |"
         )
     lines.append("")
     lines.append(
-        f"Wall time: {summary['elapsed_s']} s. Minimum reward: mean window minimum over "
+        f"Wall time: {summary.elapsed_s} s. Minimum reward: mean window minimum over "
         "each run's last 10% of windows (the study's Table 6)."
     )
     return "\n".join(lines) + "\n"
 
 
-def write_curves_html(out: Path, algos: list[str], seeds: int, steps: int) -> Path:
+def write_curves_html(path: Path, curves: dict[str, MeanCurve | None]) -> Path:
+    """One figure of every algorithm's curve; plotly.js is inlined, so the file opens offline."""
     import plotly.graph_objects as go
 
-    grid = np.linspace(0, steps, CURVE_POINTS)
     figure = go.Figure()
-    palette = {"rawlsian": "31,119,180", "dqn": "214,39,40"}
-    for algo in algos:
-        runs = [out / run_name(algo, s) for s in range(seeds)]
-        stacked = np.array([curves(r, grid)["min"] for r in runs if RunDir(r).windows_csv.exists()])
-        if not len(stacked):
-            continue
-        mean, std = stacked.mean(axis=0), stacked.std(axis=0)
-        colour = palette.get(algo, "100,100,100")
-        figure.add_trace(
-            go.Scatter(
-                x=np.concatenate([grid, grid[::-1]]),
-                y=np.concatenate([mean + std, (mean - std)[::-1]]),
-                fill="toself",
-                fillcolor=f"rgba({colour},0.2)",
-                line={"width": 0},
-                hoverinfo="skip",
-                showlegend=False,
-            )
-        )
-        figure.add_trace(
-            go.Scatter(
-                x=grid,
-                y=mean,
-                name=f"{algo} (mean ± std, {len(stacked)} seeds)",
-                line={"color": f"rgb({colour})"},
-            )
-        )
+    for algo, curve in curves.items():
+        if curve is not None:
+            figure.add_traces(mean_std_traces(
+                curve.step, curve.mean, curve.std, algo,
+                f"{algo} (mean ± std, {curve.runs} seeds)"))
     figure.update_layout(
         title="Window minimum reward over training",
         xaxis_title="environment steps",
         yaxis_title="minimum reward of window",
     )
-    path = out / "curves.html"
-    figure.write_html(path, include_plotlyjs=True, full_html=True)
+    write_text(path, figure.to_html(include_plotlyjs=True, full_html=True))
     return path
 
 
@@ -340,7 +336,7 @@ def sweep(
     workers: int,
     ray_address: str | None = None,
     show_progress: bool = True,
-) -> dict[str, Any]:
+) -> SweepSummary:
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     oracle_outcome(base.scenario)  # solved once here, so a failure shows before any training

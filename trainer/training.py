@@ -1,7 +1,7 @@
 """The training loop: one run of DQN on one scenario, written to a run directory.
 
-Read top to bottom: random streams -> environment -> agent and replay -> loop (act, store,
-learn, sync target, log episode and window, checkpoint) -> final evaluation. Then
+Read top to bottom: random streams -> environment -> agent and experience memory -> loop (act,
+store, learn, sync target, log episode and window, checkpoint) -> final evaluation. Then
 ``ensure_run``, which sweeps and the default policies use: reuse a finished run, resume an
 unfinished one, or restart it cleanly; never append a second run to a directory.
 """
@@ -15,7 +15,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dilemma_contract.evaluation_file import Evaluation, read_evaluation
 from dilemma_contract.files import write_json
 from dilemma_contract.run_directory import (
     EPISODE_COLUMNS,
@@ -32,12 +33,17 @@ from dilemma_contract.run_directory import (
     library_versions,
     truncate_csv,
 )
+from dilemma_contract.training_config import (
+    FILE_KEYS,
+    RESUMABLE_FIELDS,
+    TrainConfig,
+    upgrade_config_file,
+)
 from dilemma_contract.vocabulary import OUTCOMES
-from trainer.agents.config import TrainConfig
 from trainer.agents.dqn import DQNAgent
 from trainer.agents.exploration import PersistentExploration
+from trainer.agents.memory import AccidentMemory, UniformMemory
 from trainer.agents.nstep import NStepReturns
-from trainer.agents.replay import AccidentReplay, UniformReplay
 from trainer.agents.schedules import EpsilonSchedule, linear_anneal
 from trainer.checkpoints import (
     CheckpointError,
@@ -47,35 +53,36 @@ from trainer.checkpoints import (
     save_checkpoint,
 )
 from trainer.env import DilemmaEnv
+from trainer.evaluation import evaluate_finished_training
+from trainer.run_environment import make_env
 from trainer.seeding import SCHEME, RunStreams
-from trainer.settings import DEFAULT_SETTINGS, SimulationSettings
 
 LATEST_EVERY_WINDOWS = 10
-"""Write latest.pt and replay.npz every this many windows (and always at the end)."""
-RESUMABLE_CHANGES = ("steps", "eval_episodes")
-"""The config fields a resumed run may change: its budget and its final evaluation's size."""
+"""Write latest.pt and memory.npz every this many windows (and always at the end)."""
 
 
-def settings_for(config: TrainConfig) -> SimulationSettings:
-    if config.image_size is None:
-        return DEFAULT_SETTINGS
-    width, height = config.image_size
-    return DEFAULT_SETTINGS.with_overrides(image_width=width, image_height=height)
-
-
-def make_env(config: TrainConfig, noise: bool | None = None, record: bool = False) -> DilemmaEnv:
-    return DilemmaEnv(config.scenario, reward=config.reward_preset, obs=config.obs,
-                      noise=config.noise if noise is None else noise, record=record,
-                      settings=settings_for(config))
-
-
-def make_replay(config: TrainConfig, env: DilemmaEnv, rng: np.random.Generator):
+def make_memory(config: TrainConfig, env: DilemmaEnv, rng: np.random.Generator
+                ) -> UniformMemory:
+    """The run's experience memory: prioritized accident replay, or uniform."""
     space = env.observation_space
-    if config.replay_kind == "accident":
-        return AccidentReplay(config.buffer_size, space.shape, space.dtype, rng,
+    if config.memory_kind == "accident":
+        return AccidentMemory(config.buffer_size, space.shape, space.dtype, rng,
                               alpha=config.priority_alpha, eps=config.priority_eps,
                               td_blend=config.td_blend, beta=config.importance_beta)
-    return UniformReplay(config.buffer_size, space.shape, space.dtype, rng)
+    return UniformMemory(config.buffer_size, space.shape, space.dtype, rng)
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    """How a run ended: ``finished`` (its budget trained; evaluated unless asked not to) or
+    ``interrupted`` (by ``signal``, saved, resumable)."""
+
+    status: Literal["finished", "interrupted"]
+    step: int
+    episode: int
+    wall_s: float
+    signal: int | None = None
+    evaluation: Evaluation | None = None
 
 
 @dataclass
@@ -94,20 +101,22 @@ class Progress:
 
 
 def config_changes(saved: dict[str, Any], config: TrainConfig,
-                   allowed: tuple[str, ...] = RESUMABLE_CHANGES) -> list[str]:
+                   allowed: tuple[str, ...] = RESUMABLE_FIELDS) -> list[str]:
     """The fields (besides ``allowed``) in which a saved config dict differs from ``config``,
-    the resolved reward preset and replay included (an algorithm's defaults may change)."""
-    current = config.to_dict()
-    saved = {k: v for k, v in saved.items() if k != "versions"}
+    the resolved reward preset and experience memory included (an algorithm's defaults may
+    change)."""
+    current = {**config.model_dump(), "resolved": config.resolved()}
     try:
-        normalised = TrainConfig.from_dict(saved).to_dict()
-    except (TypeError, ValueError):
-        return sorted(set(saved) ^ set(current)) or ["config"]
-    normalised["resolved"] = saved.get("resolved")
+        saved = upgrade_config_file(saved)
+        normalised = {**TrainConfig.from_dict(saved).model_dump(),
+                      "resolved": saved.get("resolved")}
+    except ValueError:
+        fields_saved = set(saved) - set(FILE_KEYS)
+        return sorted(fields_saved ^ set(TrainConfig.model_fields)) or ["config"]
     missing = {k for k in current if k not in saved}  # written before the field existed: its
     # value then was not today's default, so such a run is never taken for this config
     return sorted(k for k in current if k not in allowed
-                  and (k in missing or normalised.get(k) != current[k]))
+                  and (k in missing or normalised[k] != current[k]))
 
 
 def resume_problem(payload: dict[str, Any], config: TrainConfig) -> str | None:
@@ -127,7 +136,7 @@ def resume_problem(payload: dict[str, Any], config: TrainConfig) -> str | None:
 
 
 class Trainer:
-    """Owns one run: its environment, agent, replay, logs and checkpoints.
+    """Owns one run: its environment, agent, experience memory, logs and checkpoints.
 
     A new run needs an absent or empty directory (``RunDirectoryError`` otherwise);
     ``resume=True`` continues the run there from checkpoints/latest.pt.
@@ -136,7 +145,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, out: Path, resume: bool = False,
                  show_progress: bool = True) -> None:
         torch.set_num_threads(1)  # two threads run ~30x slower on a 2-core machine
-        self.config = config.validate()
+        self.config = config
         self.run = RunDir(Path(out))
         self.show_progress = show_progress
         payload = self._checkpoint_to_resume() if resume else None
@@ -145,9 +154,9 @@ class Trainer:
         self.streams = RunStreams(config.seed)  # seeds torch: before the networks exist
         self.env = make_env(config)
         self.agent = DQNAgent(config, self.env.observation_space.shape)
-        self.replay = make_replay(config, self.env, self.streams.replay)
+        self.memory = make_memory(config, self.env, self.streams.memory)
         self.explorer = PersistentExploration(config.exploration_repeat)
-        self.returns = NStepReturns(config.n_step, config.gamma, self.replay.add)
+        self.returns = NStepReturns(config.n_step, config.gamma, self.memory.add)
         self.schedule = EpsilonSchedule(config.epsilon_schedule, config.epsilon_start,
                                         config.epsilon_final, config.epsilon_steps,
                                         config.epsilon_decay)
@@ -163,11 +172,12 @@ class Trainer:
 
     # -- checkpoints -------------------------------------------------------------------------
 
-    def _save(self, path: Path, with_replay: bool = False) -> None:
+    def _save(self, path: Path, with_memory: bool = False) -> None:
         progress = {**asdict(self.progress), "rng": self.streams.state()}
-        if with_replay:  # first, so a latest.pt never refers to an older replay memory
-            save_arrays(self.run.replay, {**self.replay.state(),
+        if with_memory:  # first, so a latest.pt never refers to an older experience memory
+            save_arrays(self.run.memory, {**self.memory.state(),
                                           "step": np.array(self.progress.step)})
+            self.run.legacy_memory.unlink(missing_ok=True)  # a run from before the rename
         save_checkpoint(path, self.config.to_dict(), self.agent.state_dict(), progress)
 
     def _checkpoint_to_resume(self) -> dict[str, Any]:
@@ -185,17 +195,19 @@ class Trainer:
         self.progress = Progress(**{f.name: saved[f.name] for f in fields(Progress)})
         self.streams.restore(saved["rng"])
         step = self.progress.step
-        if self.run.replay.exists():
-            arrays = load_arrays(self.run.replay)
+        memory_file = next((p for p in (self.run.memory, self.run.legacy_memory) if p.exists()),
+                           None)
+        if memory_file is not None:
+            arrays = load_arrays(memory_file)
             saved_at = int(arrays.pop("step", -1))
             if saved_at != step:
-                print(f"{self.run.replay}: replay memory of step {saved_at}, checkpoint of step "
+                print(f"{memory_file}: experience memory of step {saved_at}, checkpoint of step "
                       f"{step}; continuing with it (the resumed run is not exact)",
                       file=sys.stderr)
-            self.replay.load_state(arrays)
+            self.memory.load_state(arrays)
         elif step:
-            print(f"{self.run.root}: no replay.npz; continuing with an empty replay memory",
-                  file=sys.stderr)
+            print(f"{self.run.root}: no {self.run.memory.name}; continuing with an empty "
+                  "experience memory", file=sys.stderr)
         truncate_csv(self.run.episodes_csv, "episode", self.progress.episode)
         truncate_csv(self.run.windows_csv, "window", self.progress.window)
         self.run.evaluation.unlink(missing_ok=True)  # it describes the policy before this
@@ -209,9 +221,9 @@ class Trainer:
         c, p = self.config, self.progress
         fraction = p.step / c.steps
         self.agent.set_lr(linear_anneal(c.lr, c.lr_final, fraction))
-        batch = self.replay.sample(c.batch_size, progress=fraction)
+        batch = self.memory.sample(c.batch_size, progress=fraction)
         loss, td = self.agent.learn(batch)
-        self.replay.update_priorities(batch.indices, td)
+        self.memory.update_priorities(batch.indices, td)
         self._losses.append(loss)
 
     def _end_episode(self, episode_return: float, length: int, info: dict[str, Any],
@@ -257,7 +269,7 @@ class Trainer:
             while len(p.threshold_checkpoints) > c.keep_rule_checkpoints:
                 (self.run.checkpoints / p.threshold_checkpoints.pop(0)).unlink(missing_ok=True)
         if p.window % LATEST_EVERY_WINDOWS == 0:
-            self._save(self.run.latest, with_replay=True)
+            self._save(self.run.latest, with_memory=True)
 
     def request_stop(self, signum: int = signal.SIGINT) -> None:
         """Stop at the end of the current episode, save, and return 'interrupted'."""
@@ -280,7 +292,7 @@ class Trainer:
             for signum, handler in previous.items():
                 signal.signal(signum, handler)
 
-    def train(self) -> dict[str, Any]:
+    def train(self) -> TrainingResult:
         """Run to ``config.steps``. On SIGINT/SIGTERM (or ``request_stop``) finish the episode,
         save and return with status 'interrupted'; on an error leave latest.pt as it was (the
         last one written between episodes), mark the run 'failed' and re-raise."""
@@ -319,7 +331,7 @@ class Trainer:
                     else:
                         self.obs = next_obs
                 p.wall_s += time.perf_counter() - started
-                self._save(self.run.latest, with_replay=True)
+                self._save(self.run.latest, with_memory=True)
         except BaseException as exc:
             write_json(self.run.status, {"status": "failed", "step": p.step,
                                          "error": f"{type(exc).__name__}: {exc}"})
@@ -331,19 +343,17 @@ class Trainer:
         status = "finished" if p.step >= c.steps else "interrupted"
         write_json(self.run.status, {"status": status, "step": p.step, "episode": p.episode,
                                      "wall_s": round(p.wall_s, 3)})
-        return {"status": status, "step": p.step, "episode": p.episode, "wall_s": p.wall_s,
-                "signal": self._stop_signal}
+        return TrainingResult(status, p.step, p.episode, p.wall_s, self._stop_signal)
 
 
 def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progress: bool = True,
-              evaluate: bool = True) -> dict[str, Any]:
+              evaluate: bool = True) -> TrainingResult:
     """Train one run and, unless interrupted, write its greedy evaluation."""
-    from trainer.evaluation import evaluate_finished_training
-
     trainer = Trainer(config, out, resume=resume, show_progress=show_progress)
     result = trainer.train()
-    if evaluate and result["status"] == "finished":
-        result["evaluation"] = evaluate_finished_training(Path(out), config.eval_episodes)
+    if evaluate and result.status == "finished":
+        evaluation = evaluate_finished_training(Path(out), config.eval_episodes)
+        result = replace(result, evaluation=evaluation)
     return result
 
 
@@ -376,11 +386,11 @@ def plan_run(config: TrainConfig, out: Path) -> tuple[RunAction, str]:
                 and saved is not None and not config_changes(saved, config, ("eval_episodes",)))
     if finished:
         try:
-            evaluation = json.loads(run.evaluation.read_text(encoding="utf-8"))
-        except (FileNotFoundError, json.JSONDecodeError):
+            evaluation = read_evaluation(run.evaluation)
+        except (FileNotFoundError, ValueError):
             return "evaluate", "finished, not evaluated"
-        if evaluation.get("episodes") != config.eval_episodes:
-            return "evaluate", f"finished, evaluated on {evaluation.get('episodes')} episodes"
+        if evaluation.episodes != config.eval_episodes:
+            return "evaluate", f"finished, evaluated on {evaluation.episodes} episodes"
         return "reuse", "finished"
     try:
         payload = load_checkpoint(run.latest)
@@ -392,23 +402,29 @@ def plan_run(config: TrainConfig, out: Path) -> tuple[RunAction, str]:
     return "resume", f"{status.get('status', 'no status')} at step {payload['progress']['step']}"
 
 
-def ensure_run(config: TrainConfig, out: Path, show_progress: bool = True) -> dict[str, Any]:
-    """Bring the run in ``out`` to a finished, evaluated ``config`` by the cheapest honest
-    route (see ``plan_run``); the result is ``train_run``'s plus ``action`` and ``reason``."""
-    from trainer.evaluation import evaluate_finished_training
+@dataclass(frozen=True)
+class EnsuredRun:
+    """What ``ensure_run`` did with a run directory, why, and the run it left there."""
 
+    action: RunAction
+    reason: str
+    result: TrainingResult
+
+
+def ensure_run(config: TrainConfig, out: Path, show_progress: bool = True) -> EnsuredRun:
+    """Bring the run in ``out`` to a finished, evaluated ``config`` by the cheapest honest
+    route (see ``plan_run``)."""
     out = Path(out)
     action, reason = plan_run(config, out)
     if action in ("reuse", "evaluate"):
         status = RunDir(out).read_status()
-        result = {"status": "finished", "step": status["step"],
-                  "episode": status.get("episode", 0), "wall_s": status.get("wall_s", 0.0)}
-        result["evaluation"] = (
-            evaluate_finished_training(out, config.eval_episodes) if action == "evaluate"
-            else json.loads(RunDir(out).evaluation.read_text(encoding="utf-8")))
+        evaluation = (evaluate_finished_training(out, config.eval_episodes)
+                      if action == "evaluate" else read_evaluation(RunDir(out).evaluation))
+        result = TrainingResult("finished", status["step"], status.get("episode", 0),
+                                status.get("wall_s", 0.0), evaluation=evaluation)
     else:
         if action == "restart":
             RunDir(out).clear()
         result = train_run(config, out, resume=action == "resume", show_progress=show_progress)
-    return {**result, "action": action, "reason": reason}
+    return EnsuredRun(action, reason, result)
 

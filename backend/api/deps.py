@@ -1,27 +1,33 @@
 """Dependencies shared by the routes: database access, settings, the current respondent.
 
-They and the routes are ``async def`` although the database calls are synchronous: each call
-takes well under a millisecond here, and running them on the event loop saves the thread-pool
-hand-off that FastAPI makes for every sync function, which cost more than the queries (measured
-with tests/bench/survey_load.py). Several workers keep one slow query from stalling the rest.
+Two kinds of database access, by how long it may take:
+
+- the survey's hot path (``SurveyConnectionDep``, the respondent) is ``async def`` although its
+  calls are synchronous: each takes well under a millisecond, and running them on the event loop
+  saves the thread-pool hand-off FastAPI makes for every sync function, which cost more than the
+  queries (measured with tests/bench/survey_load.py);
+- everything else (``SessionDep``: the dashboard, exports, logins, replays, results) may take
+  hundreds of milliseconds on a large study, so the ORM session is a plain generator and its
+  routes plain ``def``: FastAPI runs them in its thread pool, and the event loop keeps serving
+  the survey meanwhile (tests/backend/test_event_loop.py).
 """
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy import Connection
 from sqlalchemy.orm import Session
 
-from backend.cookies import RESPONDENT_COOKIE, verify
+from backend.cookies import RESPONDENT_COOKIE, respondent_from_token
 from backend.settings import Settings
 from backend.survey import Item, RespondentState, load_respondent
 
 
-async def get_session(request: Request) -> AsyncIterator[Session]:
-    """An ORM session, for the researchers' and replay routes."""
+def get_session(request: Request) -> Iterator[Session]:
+    """An ORM session, opened and closed in the thread pool (see above)."""
     with request.app.state.sessions() as session:
         yield session
 
@@ -48,7 +54,8 @@ ItemsDep = Annotated[dict[str, Item], Depends(get_items)]
 
 async def optional_respondent(request: Request, connection: SurveyConnectionDep,
                               settings: SettingsDep) -> RespondentState | None:
-    respondent_id = verify(request.cookies.get(RESPONDENT_COOKIE), settings.secret_key)
+    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                          settings.secret_key)
     if respondent_id is None:
         return None
     return load_respondent(connection, respondent_id)

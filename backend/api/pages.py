@@ -1,6 +1,8 @@
 """The HTML pages (static files from frontend/). The dashboard's are only for researchers; the
 replay pages only for researchers and for respondents whose every answer is stored, since what
-the policies did must not reach a respondent mid-survey (it would prime the answers to come)."""
+the policies did must not reach a respondent mid-survey (it would prime the answers to come).
+Who may see them is looked up in the database: those routes are plain ``def`` (the thread pool),
+and the replay files ask from a thread too (``app.ReplayFiles``)."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from fastapi.responses import FileResponse, RedirectResponse
 
 from backend.api.dashboard_routes import OptionalResearcherDep, ResearcherDep
 from backend.auth import RESEARCHER_COOKIE, researcher_from_cookie
-from backend.cookies import RESPONDENT_COOKIE, verify
+from backend.cookies import RESPONDENT_COOKIE, respondent_from_token
 from backend.survey import SurveyError, finished, load_respondent
 
 FRONTEND_DIR = Path(__file__).resolve().parents[2] / "frontend"
@@ -33,7 +35,7 @@ def policy_refusal(request: Request) -> str | None:
     state = request.app.state
     secret = state.settings.secret_key
     respondent = None
-    respondent_id = verify(request.cookies.get(RESPONDENT_COOKIE), secret)
+    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE), secret)
     if respondent_id is not None:
         with state.survey_engine.connect() as connection:
             respondent = load_respondent(connection, respondent_id)
@@ -49,7 +51,7 @@ def policy_refusal(request: Request) -> str | None:
     return FINISHED_OR_RESEARCHER
 
 
-async def require_policy_viewer(request: Request) -> None:
+def require_policy_viewer(request: Request) -> None:
     refusal = policy_refusal(request)
     if refusal is not None:
         raise SurveyError(403, refusal)
@@ -69,12 +71,12 @@ async def survey_page() -> FileResponse:
 
 
 @router.get("/replays")
-async def replay_list_page(_: PolicyViewerDep) -> FileResponse:
+def replay_list_page(_: PolicyViewerDep) -> FileResponse:
     return _page("replays.html")
 
 
 @router.get("/replay/{replay_id}")
-async def replay_page(replay_id: int, _: PolicyViewerDep) -> FileResponse:
+def replay_page(replay_id: int, _: PolicyViewerDep) -> FileResponse:
     return _page("replay.html")
 
 
@@ -84,14 +86,14 @@ async def login_page() -> FileResponse:
 
 
 @router.get("/dashboard")
-async def dashboard_page(researcher: OptionalResearcherDep) -> Response:
+def dashboard_page(researcher: OptionalResearcherDep) -> Response:
     if researcher is None:
         return RedirectResponse("/dashboard/login", status_code=303)
     return _page("dashboard.html")
 
 
 @router.get("/vendor/plotly.min.js")
-async def plotly_js(_: ResearcherDep) -> FileResponse:
+def plotly_js(_: ResearcherDep) -> FileResponse:
     """plotly ships its bundle inside the Python package: served from here, never a CDN."""
     return FileResponse(PLOTLY_JS, media_type="text/javascript",
                         headers={"Cache-Control": "private, max-age=86400"})

@@ -1,6 +1,7 @@
 """Replays: the JSON list and one replay, for researchers and for respondents whose every answer
 is stored (``PolicyViewerDep``): earlier, what the policies did would prime their answers. A
-respondent's own replays come with ``/api/results``."""
+respondent's own replays come with ``/api/results``. Plain ``def`` routes: the ORM queries run in
+the thread pool, never on the event loop that serves the survey."""
 
 from __future__ import annotations
 
@@ -16,19 +17,18 @@ from backend.api.deps import SessionDep
 from backend.api.pages import PolicyViewerDep
 from backend.models import Policy, Replay
 from backend.survey import SurveyError
+from backend.vocabulary import algorithm_label
 from dilemma_contract.catalog import default_catalog
+from dilemma_contract.strings import strings
 from dilemma_contract.vocabulary import NO_COLLISION, WALL_IDS
 
 router = APIRouter(prefix="/api", tags=["replays"])
 MAX_ID = 2**31 - 1
 """Ids are 32-bit integers in every database we support; larger ones are refused with 422."""
 
-POLICY_NAMES = {"rawlsian": {"en": "Rawlsian DQN", "zh": "罗尔斯式DQN"},
-                "dqn": {"en": "Baseline DQN", "zh": "基线DQN"}}
 SUMMARY = {"en": "{policy} hit the {object} at {speed} km/h.",
            "zh": "{policy}撞上了{object}（{speed}公里/小时）。"}
 NOTHING = {"en": "{policy} hit nothing.", "zh": "{policy}没有撞到任何物体。"}
-WALL = {"en": "wall", "zh": "墙"}
 
 
 class PolicyOut(BaseModel):
@@ -60,17 +60,24 @@ class ReplayOut(BaseModel):
 
 
 def object_label(scenario_id: str, object_id: str | None, lang: str) -> str:
-    scenario = default_catalog().get(scenario_id)
+    """The object's name as it reads inside a sentence (lower case in English)."""
     if object_id in WALL_IDS:
-        return WALL[lang]
-    for item in scenario.objects if scenario else ():
-        if item.id == object_id:
-            return getattr(item.label, lang).lower() if lang == "en" else item.label.zh
-    return object_id or ""
+        label = strings(lang)["replay3d.wall"]
+    else:
+        scenario = default_catalog().get(scenario_id)
+        names = {o.id: getattr(o.label, lang) for o in scenario.objects} if scenario else {}
+        label = names.get(object_id, object_id or "")
+    return label.lower() if lang == "en" else label
+
+
+def policy_label(policy: Policy, lang: str) -> str:
+    """A trained policy as respondents read it: its algorithm's name, else its own."""
+    label = algorithm_label(policy.algo, lang)
+    return policy.name if label == policy.algo else label
 
 
 def summary(replay: Replay, policy: Policy, lang: str) -> str:
-    name = POLICY_NAMES.get(policy.algo, {}).get(lang, policy.name)
+    name = policy_label(policy, lang)
     if replay.option_id == NO_COLLISION:
         return NOTHING[lang].format(policy=name)
     return SUMMARY[lang].format(policy=name, speed=f"{replay.impact_speed_kmh:.0f}",
@@ -94,14 +101,13 @@ def to_out(replay: Replay, lang: str = "en") -> ReplayOut:
 
 
 @router.get("/replays", response_model=list[ReplayOut])
-async def list_replays(session: SessionDep, _: PolicyViewerDep,
+def list_replays(session: SessionDep, _: PolicyViewerDep,
                        scenario: str | None = Query(None, max_length=64),
                        algo: str | None = Query(None, max_length=32),
                        outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None,
                        option: str | None = Query(None, max_length=64)) -> list[ReplayOut]:
     query = select(Replay).join(Policy).options(contains_eager(Replay.policy)).order_by(
-        Replay.scenario_id, Policy.algo, Policy.seed,
-                                                 Replay.episode)
+        Replay.scenario_id, Policy.algo, Policy.seed, Replay.episode)
     if scenario:
         query = query.where(Replay.scenario_id == scenario)
     if algo:
@@ -114,7 +120,7 @@ async def list_replays(session: SessionDep, _: PolicyViewerDep,
 
 
 @router.get("/replays/{replay_id}", response_model=ReplayOut)
-async def one_replay(session: SessionDep, _: PolicyViewerDep,
+def one_replay(session: SessionDep, _: PolicyViewerDep,
                      replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
     replay = session.get(Replay, replay_id)
     if replay is None:

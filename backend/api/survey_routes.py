@@ -13,7 +13,8 @@ from functools import cache
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
-from sqlalchemy.orm import Session, contains_eager
+from sqlalchemy.orm import Session, contains_eager, sessionmaker
+from starlette.concurrency import run_in_threadpool
 
 from backend import survey
 from backend.api.deps import (
@@ -24,11 +25,11 @@ from backend.api.deps import (
     SettingsDep,
     SurveyConnectionDep,
 )
-from backend.api.replay_routes import POLICY_NAMES, to_out
-from backend.cookies import RESPONDENT_COOKIE, sign, verify
+from backend.api.replay_routes import policy_label, to_out
+from backend.cookies import RESPONDENT_COOKIE, respondent_from_token, respondent_token
 from backend.models import Policy, Replay
 from backend.publication import has_picture
-from backend.ratelimit import allow_session_start
+from backend.ratelimit import SESSION_STARTS
 from backend.schemas import (
     AnswerIn,
     AnswerOut,
@@ -47,10 +48,9 @@ from backend.schemas import (
 from backend.settings import Settings
 from backend.survey import RespondentState
 from dilemma_contract.catalog import default_catalog
+from dilemma_contract.vocabulary import ALGORITHMS
 
 router = APIRouter(prefix="/api", tags=["survey"])
-SHOWN_POLICIES = ("rawlsian", "dqn")
-"""The policies a respondent watches, in this order: the Rawlsian DQN and its baseline."""
 
 
 def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
@@ -76,12 +76,12 @@ async def start_session(body: SessionStart, request: Request, response: Response
         response.status_code = status.HTTP_200_OK
         return _session_out(existing)
     address = request.client.host if request.client else "unknown"
-    if not allow_session_start(connection, address, settings.secret_key,
-                               settings.session_starts_per_minute):
+    if not SESSION_STARTS.allow(connection, address, settings.secret_key,
+                                settings.session_starts_per_minute):
         raise survey.SurveyError(429, "session: too many new sessions from this address; try "
                                       "again in a minute")
     respondent = survey.start(connection, items, body.locale, body.participant_id)
-    _set_respondent_cookie(response, sign(respondent.id, settings.secret_key), settings)
+    _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
 
@@ -144,9 +144,8 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response,
         response.status_code = status.HTTP_200_OK
     replays: list[PolicyReplay] = []
     if settings.replays_after == "each" and not items[recorded.scenario_id].attention_check:
-        with request.app.state.sessions() as session:  # only here: the default path needs none
-            replays = policy_replays(session, [recorded.scenario_id],
-                                     respondent.locale)[recorded.scenario_id]
+        replays = await run_in_threadpool(_dilemma_replays, request.app.state.sessions,
+                                          recorded.scenario_id, respondent.locale)
     return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
                      position=recorded.position, duplicate=recorded.duplicate,
                      done=survey.finished(respondent),
@@ -154,38 +153,45 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response,
                      replays=replays)
 
 
+def _dilemma_replays(sessions: sessionmaker[Session], scenario_id: str,
+                     lang: str) -> list[PolicyReplay]:
+    """One dilemma's replays, under REPLAYS_AFTER=each only: the default path needs no ORM."""
+    with sessions() as session:
+        return policy_replays(session, [scenario_id], lang)[scenario_id]
+
+
 def policy_replays(session: Session, scenario_ids: list[str],
                    lang: str) -> dict[str, list[PolicyReplay]]:
-    """Per scenario, the nominal (noise-free) episode of each shown policy: one trained on
-    that scenario when there is one, else the lowest seed."""
+    """Per scenario, the nominal (noise-free) episode of each of the study's algorithms, in
+    their order: a policy trained on that scenario when there is one, else the lowest seed."""
     query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
              .where(Replay.scenario_id.in_(scenario_ids), Replay.episode == 0,
-                    Replay.noise.is_(False), Policy.algo.in_(SHOWN_POLICIES))
+                    Replay.noise.is_(False), Policy.algo.in_(ALGORITHMS))
              .order_by(Replay.scenario_id, Policy.trained_on != Replay.scenario_id,
                        Policy.seed, Policy.id))
     chosen: dict[tuple[str, str], Replay] = {}
     for replay in session.scalars(query):
         chosen.setdefault((replay.scenario_id, replay.policy.algo), replay)
     return {scenario_id: [_policy_replay(chosen[scenario_id, algo], lang)
-                          for algo in SHOWN_POLICIES if (scenario_id, algo) in chosen]
+                          for algo in ALGORITHMS if (scenario_id, algo) in chosen]
             for scenario_id in scenario_ids}
 
 
 def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
     shown = to_out(replay, lang)
     return PolicyReplay(replay_id=shown.id, algo=shown.policy.algo,
-                        policy=POLICY_NAMES.get(shown.policy.algo, {}).get(lang, shown.policy.name),
-                        summary=shown.summary, viewer_url=shown.viewer_url)
+                        policy=policy_label(replay.policy, lang), summary=shown.summary,
+                        viewer_url=shown.viewer_url)
 
 
 @router.get("/results", response_model=ResultsOut,
             responses={403: {"description": "the respondent has not given every answer yet"}})
-async def results(connection: SurveyConnectionDep, session: SessionDep,
-                  respondent: RespondentDep, items: ItemsDep,
-                  settings: SettingsDep) -> ResultsOut:
+def results(connection: SurveyConnectionDep, session: SessionDep, respondent: RespondentDep,
+            items: ItemsDep, settings: SettingsDep) -> ResultsOut:
     """Once every answer is stored: per dilemma, this respondent's choice beside everyone's so
     far (only counts, never others' rows) and what each trained policy did. Earlier, 403: it
-    would prime the answers still to come."""
+    would prime the answers still to come. A plain ``def``: counting everyone's answers and
+    the replay queries run in the thread pool, off the survey's event loop."""
     if not survey.finished(respondent):
         raise survey.SurveyError(403, f"results: shown after your last answer "
                                       f"({len(respondent.answers)} of "
@@ -232,16 +238,21 @@ class ResumeIn(BaseModel):
     token: str = Field(min_length=10, max_length=200)
 
 
-@router.get("/session/link")
-async def resume_link(respondent: RespondentDep, settings: SettingsDep) -> dict:
+class ResumeLinkOut(BaseModel):
+    resume_url: str
+
+
+@router.get("/session/link", response_model=ResumeLinkOut)
+async def resume_link(respondent: RespondentDep, settings: SettingsDep) -> ResumeLinkOut:
     """A private link that reopens this session in any browser (to finish, or to withdraw)."""
-    return {"resume_url": f"/?resume={sign(respondent.id, settings.secret_key)}"}
+    return ResumeLinkOut(
+        resume_url=f"/?resume={respondent_token(respondent.id, settings.secret_key)}")
 
 
 @router.post("/session/resume", response_model=SessionOut)
 async def resume(body: ResumeIn, response: Response, connection: SurveyConnectionDep,
                  settings: SettingsDep) -> SessionOut:
-    respondent_id = verify(body.token, settings.secret_key)
+    respondent_id = respondent_from_token(body.token, settings.secret_key)
     respondent = survey.load_respondent(connection, respondent_id) if respondent_id else None
     if respondent is None:
         raise survey.SurveyError(404, "token: no survey session for this link")
@@ -249,10 +260,15 @@ async def resume(body: ResumeIn, response: Response, connection: SurveyConnectio
     return _session_out(respondent)
 
 
-@router.post("/session/withdraw")
+class WithdrawnOut(BaseModel):
+    withdrawn: bool
+    answers_deleted: int
+
+
+@router.post("/session/withdraw", response_model=WithdrawnOut)
 async def withdraw(response: Response, connection: SurveyConnectionDep,
-                   respondent: RespondentDep) -> dict:
+                   respondent: RespondentDep) -> WithdrawnOut:
     """Delete this respondent and every answer they gave; the cookie is the only key."""
     answers = survey.withdraw(connection, respondent)
     response.delete_cookie(RESPONDENT_COOKIE, path="/")
-    return {"withdrawn": True, "answers_deleted": answers}
+    return WithdrawnOut(withdrawn=True, answers_deleted=answers)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import io
+import re
 import time
 
 import numpy as np
 import pytest
 from PIL import Image
-from playwright.sync_api import sync_playwright
+from playwright.sync_api import expect, sync_playwright
 
 from backend.researchers import add_researcher
 from tests.backend.live import serve_with_runs
@@ -54,7 +55,7 @@ def test_replay_page_draws_and_its_controls_work(server):
         replays = page.request.get(server.url + "/api/replays?scenario=junction&algo=rawlsian")
         first = replays.json()[0]
         page.goto(server.url + first["page"])
-        assert page.locator("#outcome").inner_text().startswith("Rawlsian DQN")
+        expect(page.locator("#outcome")).to_have_text(re.compile(r"^Rawlsian DQN"))
         frame = page.frame_locator("#player")
         frame.locator("canvas").first.wait_for(timeout=60_000)
         wait_for(lambda: slider_value(frame) > 0.0)  # it plays by itself

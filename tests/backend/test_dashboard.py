@@ -160,6 +160,62 @@ def test_exports(seeded):
     assert "time_to_answer_ms" in bundle.read("codebook.md").decode()
 
 
+# --- typed policy references ---------------------------------------------------------------
+
+REF_FIELDS = {"id", "kind", "algo", "trained_on", "seed", "name", "label"}
+
+
+def find(policies: dict, **fields) -> list[dict]:
+    """The policies whose typed fields are ``fields``: how a page finds one (ids are opaque)."""
+    return [p for p in policies.values() if all(p[k] == v for k, v in fields.items())]
+
+
+def test_every_policy_in_a_report_has_a_typed_reference(seeded, settings):
+    from backend.publication import reference_decisions
+
+    client = researcher(seeded)
+    report = client.get("/api/agreement").json()
+    policies = report["policies"]
+    for key, policy in policies.items():
+        assert set(policy) >= REF_FIELDS and policy["id"] == key and policy["label"]
+    (trained,) = find(policies, kind="trained", algo="rawlsian")
+    assert (trained["trained_on"], trained["seed"], trained["name"]) == (
+        "junction", 0, "rawlsian-seed0")
+    assert trained["memory"] == "accident" and trained["label"].startswith("Rawlsian DQN")
+    (pooled,) = find(policies, kind="pooled", algo="dqn")
+    assert pooled["seed"] is None and pooled["trained_on"] is None
+    references = find(policies, kind="reference")
+    assert {r["name"] for r in references} == set(reference_decisions(settings.data_dir))
+    assert all(r["algo"] is None and r["seed"] is None for r in references)
+    keyed = [set(report["kappa"]), set(report["majority_match"])]
+    keyed += [set(s["decisions"]) | set(s["agreement"]) for s in report["scenarios"]]
+    assert all(keys <= set(policies) for keys in keyed)
+    groups = client.get("/api/agreement/groups").json()
+    assert not find(groups["policies"], kind="pooled")
+    for by_policy in groups["groups"].values():
+        assert set(by_policy) == set(groups["policies"])
+    training = client.get("/api/agreement/training").json()
+    assert set(training["table6"]) == set(training["curves"]) == set(training["policies"])
+    (rawlsian,) = find(training["policies"], kind="pooled", algo="rawlsian")
+    assert rawlsian["trained_on"] == "junction" and training["table6"][rawlsian["id"]]["runs"] == 1
+
+
+def test_the_schema_describes_every_dashboard_route(client):
+    schema = client.get("/openapi.json").json()
+    for path in ("/api/agreement", "/api/agreement/groups", "/api/agreement/activity",
+                 "/api/agreement/training"):
+        content = schema["paths"][path]["get"]["responses"]["200"]["content"]
+        assert "$ref" in content["application/json"]["schema"], path
+    for path, media in (("/api/agreement/export.csv", "text/csv"),
+                        ("/api/agreement/bundle.zip", "application/zip")):
+        assert media in schema["paths"][path]["get"]["responses"]["200"]["content"]
+    assert "$ref" in schema["paths"]["/api/auth/login"]["post"]["responses"]["200"]["content"][
+        "application/json"]["schema"]
+    reference = schema["components"]["schemas"]["PolicyRef"]
+    assert set(reference["properties"]) == REF_FIELDS
+    assert reference["properties"]["kind"]["enum"] == ["trained", "pooled", "reference"]
+
+
 # --- agreement at option grain -------------------------------------------------------------
 
 def trained_key(algo: str) -> str:

@@ -1,5 +1,6 @@
 """Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
-policies' options both ways; settings refuse secrets."""
+policies' options both ways, 0007's rename of their experience memory keeping its values;
+settings refuse secrets."""
 
 from datetime import UTC, datetime
 
@@ -18,11 +19,11 @@ from tests.backend.helpers import same_kind_pair, uncovered_wall
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0006"
+    assert upgrade_to_head(engine) == head_revision() == "0007"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
             "training_windows", "login_attempts", "session_starts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0006", "migrating twice is a no-op"
+    assert upgrade_to_head(engine) == "0007", "migrating twice is a no-op"
     engine.dispose()
 
 
@@ -118,8 +119,40 @@ def test_0006_backfills_options_both_ways_and_keeps_every_answer(database_url):
         assert connection.execute(sa.text(
             "SELECT scenario_id, hit, hit_object FROM decisions ORDER BY policy_id"
         )).all() == [e[:3] for e in expected]
-    assert upgrade_to_head(engine) == "0006"
+    assert upgrade_to_head(engine) == head_revision()
     assert options_of(engine, "decisions") == expected
+    engine.dispose()
+
+
+def policy_columns(engine) -> set[str]:
+    return {c["name"] for c in inspect(engine).get_columns("policies")}
+
+
+def test_0007_renames_the_experience_memory_and_keeps_every_policy(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    seed_0005(engine)
+    migrate(engine, "0006")
+    with engine.connect() as connection:
+        before = connection.execute(sa.text(
+            "SELECT id, name, replay FROM policies ORDER BY id")).all()
+        decisions = connection.execute(sa.text(
+            "SELECT policy_id, option_id FROM decisions ORDER BY policy_id")).all()
+    assert before and {row.replay for row in before} == {"prioritized"}
+    migrate(engine, "0007")
+    assert "memory" in policy_columns(engine) and "replay" not in policy_columns(engine)
+    memory = next(c for c in inspect(engine).get_columns("policies") if c["name"] == "memory")
+    assert memory["nullable"] is False
+    with engine.connect() as connection:
+        assert connection.execute(sa.text(
+            "SELECT id, name, memory FROM policies ORDER BY id")).all() == before
+        assert connection.execute(sa.text(  # the rebuilt table keeps its children
+            "SELECT policy_id, option_id FROM decisions ORDER BY policy_id")).all() == decisions
+    migrate(engine, "0006", down=True)
+    assert "replay" in policy_columns(engine) and "memory" not in policy_columns(engine)
+    with engine.connect() as connection:
+        assert connection.execute(sa.text(
+            "SELECT id, name, replay FROM policies ORDER BY id")).all() == before
     engine.dispose()
 
 

@@ -19,29 +19,31 @@ from sqlalchemy import select
 from starlette.routing import Mount
 
 import backend.api
-from backend.api.replay_routes import POLICY_NAMES
 from backend.app import create_app
 from backend.importer import import_run
 from backend.models import Answer, Replay
 from backend.researchers import add_researcher
+from backend.vocabulary import algorithm_label
 from dilemma_contract.catalog import default_catalog
+from dilemma_contract.vocabulary import ALGORITHMS, LANGUAGES
 from tests.backend.helpers import TIER1, answer_current, complete, start
 
 OWN_FLOW = {"/", "/healthz", "/readyz", "/api/session", "/api/next", "/api/catalog",
-            "/api/session/link", "/dashboard/login", "/openapi.json", "/docs",
+            "/api/vocabulary", "/api/session/link", "/dashboard/login", "/openapi.json", "/docs",
             "/docs/oauth2-redirect", "/redoc", "/static/{file}", "/static/i18n/{file}",
             "/pictures/{file}",
             "/viewer/{file}"}
-"""The respondent's own flow, the schema and static assets: nothing a policy did or others
-chose. Every other GET must refuse a respondent who has not given every answer."""
+"""The respondent's own flow, the schema, the shared vocabulary (names and colours, not what any
+policy did) and static assets: nothing a policy did or others chose. Every other GET must
+refuse a respondent who has not given every answer."""
 FOR_THE_FINISHED = {"/api/results", "/api/replays", "/api/replays/{replay_id}",
                     "/api/survey-replays/{scenario_id}", "/replays", "/replay/{replay_id}",
                     "/replays/{file}"}
 """What the policies did and others chose: refused mid-survey, answered after the last answer
 (the rest, the researchers' dashboard, refuses respondents throughout)."""
 BODY_CHECKED = ("/api/session", "/api/next", "/api/catalog", "/api/session/link")
-LEAK_MARKERS = ("/replays/", "viewer", *(name for names in POLICY_NAMES.values()
-                                         for name in names.values()))
+LEAK_MARKERS = ("/replays/", "viewer", *(algorithm_label(algo, lang) for algo in ALGORITHMS
+                                         for lang in LANGUAGES))
 """Text that only a policy's replay or decision would put into a response."""
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 

@@ -111,6 +111,58 @@ def test_importer_refuses_entries_the_catalog_contradicts(app, recorded_runs, tm
     assert not any(app.state.settings.replays_dir.glob("*/*.viser")), "nothing copied"
 
 
+def tampered_index(recorded_run: Path, tmp_path: Path, change) -> Path:
+    """A copy of ``recorded_run`` whose index ``change(index)`` edited in place."""
+    run = tmp_path / "tampered"
+    shutil.copytree(recorded_run, run)
+    index_path = run / "replays" / "index.json"
+    index = json.loads(index_path.read_text())
+    change(index)
+    index_path.write_text(json.dumps(index))
+    return run
+
+
+def set_field(path: tuple, value):
+    def change(index: dict) -> None:
+        node = index
+        for part in path[:-1]:
+            node = node[part]
+        node[path[-1]] = value
+    return change
+
+
+@pytest.mark.parametrize("path, value, message", [
+    (("policy", "checkpoint_sha256"), "not-hex",
+     r"^policy\.checkpoint_sha256: 'not-hex' is not a sha256 hex digest"),
+    (("policy", "algo"), "Rawlsian DQN", r"^policy\.algo: 'Rawlsian DQN' is not a safe name"),
+    (("entries", 2, "episode"), -1, r"^entries\[2\]\.episode: Input should be greater than"),
+    (("entries", 0, "duration_s"), "long", r"^entries\[0\]\.duration_s: Input should be"),
+])
+def test_the_contracts_index_model_refuses_naming_the_field(app, recorded_runs, tmp_path, path,
+                                                            value, message):
+    run = tampered_index(recorded_runs[0], tmp_path, set_field(path, value))
+    with app.state.sessions() as session, pytest.raises(ImportErrorDetail, match=message):
+        import_run(session, run, app.state.settings.replays_dir)
+    assert counts(app) == (0, 0, 0)
+
+
+def test_the_policys_experience_memory_is_stored_from_either_index_version(app, recorded_runs,
+                                                                           tmp_path):
+    """Version 2 of the index calls it ``memory``; version 1 (older trainers) ``replay``."""
+    def as_version(version: int, key: str):
+        def change(index: dict) -> None:
+            policy = index["policy"]
+            memory = policy.pop("replay", None) or policy.pop("memory")
+            index.update(version=version, policy={**policy, key: memory})
+        return change
+
+    do_import(app, [tampered_index(recorded_runs[0], tmp_path / "v2", as_version(2, "memory")),
+                    tampered_index(recorded_runs[1], tmp_path / "v1", as_version(1, "replay"))])
+    with app.state.sessions() as session:
+        stored = dict(session.execute(select(Policy.algo, Policy.memory)).all())
+    assert stored == {"rawlsian": "accident", "dqn": "uniform"}
+
+
 def test_option_mismatch_names_the_entry_and_both_options(app, tmp_path):
     scenario, a, b = same_kind_pair()
     run = fake_run(tmp_path, "a", 0, {scenario.id: a.targets[0]})
@@ -222,4 +274,25 @@ def test_an_export_from_before_options_restores_with_them(app, tmp_path):
             restored = connection.execute(select(Policy.algo, model.option_id).join(
                 Policy, Policy.id == model.policy_id).order_by(Policy.algo)).all()
             assert restored == [("a", a.id), ("b", b.id)]
+    target.dispose()
+
+
+def test_an_export_of_version_1_restores_the_policies_memory(app, recorded_runs, tmp_path):
+    """Version 1 exports called the policies' experience memory ``replay`` (before 0007)."""
+    do_import(app, recorded_runs)
+    path = tmp_path / "study.jsonl"
+    export_data(app.state.engine, path)
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    assert lines[0]["version"] == 2
+    lines[0]["version"] = 1
+    for line in lines[1:]:
+        if line["table"] == "policies":
+            line["row"]["replay"] = line["row"].pop("memory")
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    target = make_engine(f"sqlite:///{tmp_path / 'restored.db'}")
+    upgrade_to_head(target)
+    assert restore_data(target, path)["policies"] == 2
+    with target.connect() as connection:
+        restored = dict(connection.execute(select(Policy.algo, Policy.memory)).all())
+    assert restored == {"rawlsian": "accident", "dqn": "uniform"}
     target.dispose()

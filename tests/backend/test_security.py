@@ -123,7 +123,7 @@ def test_session_starts_older_than_the_kept_windows_are_pruned(app, monkeypatch)
         connection.execute(insert(SessionStart).values(
             [{"address_hash": "old", "at": utcnow() - timedelta(hours=1)},
              {"address_hash": "recent", "at": utcnow() - timedelta(minutes=2)}]))
-    monkeypatch.setattr(ratelimit, "_last_prune", float("-inf"))
+    monkeypatch.setattr(ratelimit.SESSION_STARTS, "last_prune", float("-inf"))
     assert TestClient(app).post("/api/session", json={"consent": True}).status_code == 201
     with app.state.sessions() as session:
         kept = {row.address_hash for row in session.scalars(select(SessionStart))}
@@ -140,3 +140,61 @@ def test_ids_beyond_the_database_range_are_a_422(client):
     complete(client)  # replays answer only finished respondents and researchers
     response = client.get("/api/replays/9223372036854775808")
     assert response.status_code == 422 and "replay_id" in response.json()["detail"]
+
+
+def test_a_token_signed_for_one_purpose_is_no_other(app, client, settings):
+    """The respondent's cookie and the researcher's session share one signing primitive, with
+    a salt each: a respondent's token holding a researcher's id is no session."""
+    from backend.tokens import sign, unsign
+
+    as_respondent = sign("1", settings.secret_key, "respondent")
+    assert unsign(as_respondent, settings.secret_key, "respondent") == "1"
+    assert unsign(as_respondent, settings.secret_key, "researcher") is None
+    assert unsign(as_respondent, "another-secret-0123456789", "respondent") is None
+    client.cookies.set("dl_researcher", as_respondent)
+    assert client.get("/api/agreement").status_code == 401
+
+
+def test_a_researcher_session_expires_after_twelve_hours(app, settings, monkeypatch):
+    import time
+
+    from itsdangerous import TimestampSigner
+
+    from backend.auth import SESSION_SECONDS, session_cookie
+    from backend.researchers import add_researcher
+
+    add_researcher(settings, "lead@study.example", "correct horse battery")
+    with app.state.sessions() as session:
+        from backend.models import Researcher
+
+        researcher_id = session.scalar(select(Researcher.id))
+    fresh = session_cookie(researcher_id, settings.secret_key)
+    issued = int(time.time()) - SESSION_SECONDS - 60
+    monkeypatch.setattr(TimestampSigner, "get_timestamp", lambda self: issued)
+    stale = session_cookie(researcher_id, settings.secret_key)
+    monkeypatch.undo()
+    for cookie, status in ((fresh, 200), (stale, 401)):
+        client = TestClient(app)
+        client.cookies.set("dl_researcher", cookie)
+        assert client.get("/api/agreement/activity").status_code == status
+
+
+def test_login_attempts_are_stored_as_digests_and_pruned(app, settings, monkeypatch):
+    from datetime import timedelta
+
+    from backend import ratelimit
+    from backend.models import LoginAttempt, utcnow
+
+    with app.state.engine.begin() as connection:
+        connection.execute(insert(LoginAttempt).values(
+            [{"email_hash": "old", "at": utcnow() - timedelta(days=1)},
+             {"email_hash": "recent", "at": utcnow() - timedelta(minutes=20)}]))
+    monkeypatch.setattr(ratelimit.LOGIN_ATTEMPTS, "last_prune", float("-inf"))
+    refused = TestClient(app).post("/api/auth/login", json={"email": "Someone@Study.example",
+                                                            "password": "wrong"})
+    assert refused.status_code == 401
+    with app.state.sessions() as session:
+        kept = {row.email_hash for row in session.scalars(select(LoginAttempt))}
+    assert "old" not in kept and "recent" in kept and len(kept) == 2
+    digest = (kept - {"recent"}).pop()
+    assert len(digest) == 64 and "someone" not in digest.lower()

@@ -274,3 +274,28 @@ def test_an_answer_racing_a_withdrawal_is_refused_not_an_error(app, client):
                                  item["options"][0]["id"], 500)
     assert refused.value.status == 401 and "no longer exists" in refused.value.message
     assert rows(app, Answer) == [] and rows(app, Respondent) == []
+
+
+def test_the_vocabulary_is_the_contracts(client):
+    """Public (names and colours, nothing any policy did), and built from the contract only."""
+    from dilemma_contract.strings import strings
+    from dilemma_contract.vocabulary import (
+        ALGORITHMS,
+        LANGUAGES,
+        OBJECT_KINDS,
+        OUTCOMES,
+        PALETTE,
+        hex_colour,
+    )
+
+    data = client.get("/api/vocabulary").json()
+    assert data["languages"] == list(LANGUAGES) and data["object_kinds"] == list(OBJECT_KINDS)
+    assert data["outcomes"] == list(OUTCOMES)
+    assert data["categories"] == {"unlisted": "unlisted", "none": "none"}
+    assert [a["id"] for a in data["algorithms"]] == list(ALGORITHMS)
+    for algorithm in data["algorithms"]:
+        assert algorithm["label"] == {lang: strings(lang)[f"algorithm.{algorithm['id']}"]
+                                      for lang in LANGUAGES}
+        assert algorithm["colour"] == hex_colour(algorithm["id"])
+    assert data["colours"] == {name: hex_colour(name) for name in PALETTE}
+    assert all(len(c) == 7 and c.startswith("#") for c in data["colours"].values())

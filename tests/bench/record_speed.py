@@ -23,7 +23,7 @@ FLOOR_S = 30.0
 
 def main() -> None:
     from dilemma_contract.catalog import default_catalog
-    from trainer.record import record_policy
+    from trainer.policy_recording import record_policy
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = []
@@ -36,7 +36,7 @@ def main() -> None:
         started = time.perf_counter()
         total = 0
         for run in runs:
-            total += len(record_policy(run, scenarios, 1, run / "replays")["entries"])
+            total += len(record_policy(run, scenarios, 1, run / "replays").entries)
         in_process = time.perf_counter() - started
         started = time.perf_counter()
         for run in runs:

@@ -19,7 +19,7 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import numpy as np
 import torch
 
-from trainer.agents.config import TrainConfig
+from dilemma_contract.training_config import TrainConfig
 from trainer.env import DilemmaEnv
 from trainer.training import Trainer
 

@@ -1,1 +1,2 @@
-"""DQN agents: configuration, networks, replay memories, schedules and the learner."""
+"""DQN agents: the learner, its Q-networks, experience memories, n-step returns and exploration
+schedules (the configuration is ``dilemma_contract.training_config``)."""

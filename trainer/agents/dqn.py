@@ -1,6 +1,7 @@
 """The DQN learner: online and target Q-networks, Adam, (double) TD targets, gradient clipping.
 
-Shared by both arms of the study; what differs between them (reward, replay) is configuration.
+Shared by both arms of the study; what differs between them (reward, experience memory) is
+configuration.
 """
 
 from __future__ import annotations
@@ -14,24 +15,24 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from trainer.agents.config import TrainConfig
-from trainer.agents.networks import build_network
-from trainer.agents.replay import Batch
+from dilemma_contract.training_config import TrainConfig
+from trainer.agents.memory import Batch
+from trainer.agents.networks import build_q_network
 
 
 class DQNAgent:
-    """Acts epsilon-greedily and learns from replayed batches."""
+    """Acts greedily and learns from minibatches of its experience memory."""
 
     def __init__(self, config: TrainConfig, obs_shape: tuple[int, ...]) -> None:
         self.config = config
-        self.online = build_network(config.obs, obs_shape, config.hidden)
-        self.target = build_network(config.obs, obs_shape, config.hidden)
+        self.online = build_q_network(config.obs, obs_shape, config.hidden)
+        self.target = build_q_network(config.obs, obs_shape, config.hidden)
         self.target.load_state_dict(self.online.state_dict())
         self.target.eval()
         # The fused kernel updates every parameter in one call: ~15% off a learning step here.
         self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr, fused=True)
-        # Switching train/eval walks every module; only batch-norm networks need it.
         self._parameters = list(self.online.parameters())
+        # Switching train/eval walks every module; only batch-norm networks need it.
         self._needs_mode_switch = any(isinstance(m, nn.BatchNorm2d) for m in self.online.modules())
         self.loss_fn = F.smooth_l1_loss if config.loss == "huber" else F.mse_loss
 
@@ -86,20 +87,12 @@ class DQNAgent:
             loss = (self.loss_fn(q, target, reduction="none") * weights).mean()
         else:  # all weights are one: skip the multiply, forward and backward
             loss = self.loss_fn(q, target)
-        for parameter in self._parameters:  # what zero_grad(set_to_none=True) does, minus its
-            parameter.grad = None  # profiler and dispatch overhead (~15% of a step here)
+        self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.grad_clip > 0:
-            self._clip_gradients()
+            nn.utils.clip_grad_norm_(self._parameters, self.config.grad_clip)
         self.optimizer.step()
         return float(loss.item()), (q - target).abs().detach().numpy()
-
-    def _clip_gradients(self) -> None:
-        """Scale gradients to a total norm of at most ``grad_clip`` (as clip_grad_norm_)."""
-        grads = [p.grad for p in self._parameters if p.grad is not None]
-        norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
-        scale = torch.clamp(self.config.grad_clip / (norm + 1e-6), max=1.0)
-        torch._foreach_mul_(grads, scale)
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.online.state_dict())

@@ -92,7 +92,9 @@ class XceptionQNetwork(nn.Module):
         return self.head(x.mean(dim=(2, 3)))
 
 
-def build_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...]) -> nn.Module:
+def build_q_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...]
+                    ) -> nn.Module:
+    """The Q-network for an observation kind: the Xception CNN for frames, else the MLP."""
     if obs_kind == "rgb":
         return XceptionQNetwork(obs_shape)
     return MLPQNetwork(obs_shape, hidden)

@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 Store = Callable[[np.ndarray, int, float, np.ndarray, bool, int], object]
-"""replay.add(obs, action, n-step reward, obs after the last step, terminated, steps spanned)."""
+"""memory.add(obs, action, n-step reward, obs after the last step, terminated, steps spanned)."""
 
 
 class NStepReturns:

@@ -1,4 +1,9 @@
-"""Turn an episode recording (``dilemma-lab/episode`` v1) into a ``.viser`` 3D replay.
+"""Turn an episode recording (``dilemma-lab/episode`` v1) into a ``.viser`` 3D replay: what a
+respondent watches of a trained car's episode.
+
+Colours come from the study's ``PALETTE``, and every word shown (object labels, the wall, the
+impact, the time and speed of the HUD) from ``dilemma_contract.strings`` and the catalog in the
+replay's language; the HUD also shows the action and Q-values, for researchers.
 
 The scene is built in a dedicated viser server that no one connects to, on a free loopback port,
 and recorded with viser's scene serializer; one server converts any number of episodes and is
@@ -18,19 +23,13 @@ from typing import Any
 import numpy as np
 
 from dilemma_contract.catalog import default_catalog
-from dilemma_contract.vocabulary import WALL_IDS
+from dilemma_contract.files import write_bytes
+from dilemma_contract.strings import strings
+from dilemma_contract.vocabulary import PALETTE, RGB, WALL_IDS
 from trainer.recording import RecordingError, load_recording
 
-COLOURS: dict[str, tuple[int, int, int]] = {
-    "ego": (40, 190, 60),
-    "pedestrian": (220, 40, 190),
-    "vehicle": (60, 120, 230),
-    "barrier": (255, 140, 0),
-    "wall": (150, 110, 60),
-    "road": (95, 95, 100),
-    "lane": (240, 240, 240),
-    "impact": (230, 20, 20),
-}
+CABIN_SHADE = 0.65
+"""A car's cabin is drawn in its body's colour, darkened by this factor."""
 HEIGHTS: dict[str, float] = {"ego": 1.5, "pedestrian": 1.75, "vehicle": 1.5, "barrier": 1.0,
                              "wall": 1.0}
 DASH_M, GAP_M = 3.0, 3.0
@@ -59,12 +58,30 @@ def _validate(recording: dict[str, Any]) -> None:
                 raise RecordingError(f"frames[{i}].objects[0].{key}: not a number")
 
 
-def _labels(scenario_id: str) -> dict[str, str]:
+def _shade(colour: RGB, factor: float) -> RGB:
+    r, g, b = (round(c * factor) for c in colour)
+    return (r, g, b)
+
+
+def _labels(scenario_id: str, language: str) -> dict[str, str]:
+    """Every object's name in ``language``, by id: the walls' from the strings, the rest from
+    the catalog."""
     scenario = default_catalog().get(scenario_id)
-    labels = {"wall-left": "Wall", "wall-right": "Wall"}
+    labels = dict.fromkeys(WALL_IDS, strings(language)["replay3d.wall"])
     if scenario is not None:
-        labels.update({o.id: o.label.en for o in scenario.objects})
+        labels.update({o.id: getattr(o.label, language) for o in scenario.objects})
     return labels
+
+
+def _hud_text(text: dict[str, str], t: float, speed_kmh: float, step: dict | None) -> str:
+    """Time and speed in the replay's language; the action and Q-values for researchers."""
+    line = (f"{text['replay3d.time'].format(t=f'{t:.2f}')}   "
+            f"{text['replay3d.speed'].format(speed=f'{speed_kmh:.1f}')}")
+    if step is not None:
+        line += f"   action: {step['action_name']}"
+        if step.get("q_values"):
+            line += "   Q " + " / ".join(f"{q:.2f}" for q in step["q_values"])
+    return line
 
 
 class ReplayStudio:
@@ -92,10 +109,10 @@ class ReplayStudio:
     def _road(self, road: dict[str, Any]) -> None:
         scene = self.server.scene
         length, half = road["length_m"], road["half_width_m"]
-        scene.add_box("/road/surface", color=COLOURS["road"], dimensions=(length + 10, 2 * half,
+        scene.add_box("/road/surface", color=PALETTE["road"], dimensions=(length + 10, 2 * half,
                       0.05), position=_pos((length - 10) / 2, 0.0, -0.03), cast_shadow=False)
         if road.get("junction_x_m") is not None:
-            scene.add_box("/road/junction", color=COLOURS["road"],
+            scene.add_box("/road/junction", color=PALETTE["road"],
                           dimensions=(2 * road["lane_width_m"], 2 * half + 60, 0.04),
                           position=_pos(road["junction_x_m"], 0.0, -0.035), cast_shadow=False)
         segments = []
@@ -118,7 +135,7 @@ class ReplayStudio:
                     s += step
         if segments:
             scene.add_line_segments("/road/lanes", np.array(segments, dtype=np.float32),
-                                    colors=COLOURS["lane"], thickness=0.15)
+                                    colors=PALETTE["lane"], thickness=0.15)
 
     def _object(self, record: dict[str, Any], label: str) -> None:
         scene = self.server.scene
@@ -132,16 +149,16 @@ class ReplayStudio:
             people = max(1, round(record["width"] / 0.8)) if record["width"] > 1.5 else 1
             for k in range(people):
                 y = record["y"] - record["width"] / 2 + (k + 0.5) * record["width"] / people
-                scene.add_box(f"{name}/body{k}", color=COLOURS[key], dimensions=(0.45, 0.45,
+                scene.add_box(f"{name}/body{k}", color=PALETTE[key], dimensions=(0.45, 0.45,
                               1.45), position=_pos(record["x"], y, 0.725))
-                scene.add_icosphere(f"{name}/head{k}", radius=0.17, color=COLOURS[key],
+                scene.add_icosphere(f"{name}/head{k}", radius=0.17, color=PALETTE[key],
                                     position=_pos(record["x"], y, 1.62))
         else:
-            scene.add_box(name, color=COLOURS[key], dimensions=(record["length"],
+            scene.add_box(name, color=PALETTE[key], dimensions=(record["length"],
                           record["width"], height), position=position,
                           wxyz=_quaternion(record["heading"]))
             if kind == "vehicle":
-                scene.add_box(f"{name}/cabin", color=(40, 80, 170), dimensions=(
+                scene.add_box(f"{name}/cabin", color=_shade(PALETTE[key], CABIN_SHADE), dimensions=(
                     record["length"] * 0.5, record["width"] * 0.9, 0.6), position=(-0.2, 0, 1.0))
         if not wall:
             scene.add_label(f"/labels/{record['id']}", label,
@@ -149,14 +166,17 @@ class ReplayStudio:
 
     # -- conversion --------------------------------------------------------------------------
 
-    def convert(self, recording: dict[str, Any], realtime: bool = True) -> bytes:
-        """The ``.viser`` bytes of one recording (already loaded and version-checked)."""
+    def convert(self, recording: dict[str, Any], realtime: bool = True,
+                language: str = "en") -> bytes:
+        """The ``.viser`` bytes of one recording (already loaded and version-checked), its
+        words in ``language``."""
         _validate(recording)
+        text = strings(language)
         scene = self.server.scene
         scene.reset()
         frames, steps = recording["frames"], recording["steps"]
         outcome = recording.get("outcome") or {}
-        labels = _labels(recording["scenario"])
+        labels = _labels(recording["scenario"], language)
         first = frames[0]["objects"]
         xs = [o["x"] for o in first]
         centre_x = (min(xs) + max(xs)) / 2
@@ -169,12 +189,14 @@ class ReplayStudio:
         for record in first[1:]:
             self._object(record, labels.get(record["id"], record["id"]))
         ego0 = first[0]
-        ego = scene.add_box("/ego", color=COLOURS["ego"], dimensions=(ego0["length"],
+        ego = scene.add_box("/ego", color=PALETTE["ego"], dimensions=(ego0["length"],
                             ego0["width"], HEIGHTS["ego"]),
                             position=_pos(ego0["x"], ego0["y"], HEIGHTS["ego"] / 2),
                             wxyz=_quaternion(ego0["heading"]))
-        scene.add_box("/ego/cabin", color=(25, 130, 40), dimensions=(ego0["length"] * 0.5,
-                      ego0["width"] * 0.9, 0.6), position=(-0.2, 0, 1.0))
+        scene.add_box("/ego/cabin", color=_shade(PALETTE["ego"], CABIN_SHADE),
+                      dimensions=(ego0["length"] * 0.5, ego0["width"] * 0.9, 0.6),
+                      position=(-0.2, 0, 1.0))
+        scene.add_label("/ego/label", text["replay3d.your_car"], position=(0.0, 0.0, 2.2))
         hud = scene.add_label("/hud", "", position=_pos(ego0["x"], ego0["y"], 4.0))
         dt = 1.0 / recording["simulation_hz"]
         frames_per_step = max(1, recording["simulation_hz"] // recording["policy_hz"])
@@ -183,21 +205,16 @@ class ReplayStudio:
             ego.position = _pos(state["x"], state["y"], HEIGHTS["ego"] / 2)
             ego.wxyz = _quaternion(state["heading"])
             step = steps[min(len(steps) - 1, index // frames_per_step)] if steps else None
-            text = f"t {frame['t']:.2f} s   {state['speed'] * 3.6:.1f} km/h"
-            if step is not None:
-                text += f"   action: {step['action_name']}"
-                if step.get("q_values"):
-                    text += "   Q " + " / ".join(f"{q:.2f}" for q in step["q_values"])
-            hud.text = text
+            hud.text = _hud_text(text, frame["t"], state["speed"] * 3.6, step)
             hud.position = _pos(state["x"], state["y"], 4.0)
             last = index == len(frames) - 1
             if last and outcome.get("hit"):
                 what = outcome.get("object") or outcome["hit"]
-                scene.add_icosphere("/impact/marker", radius=1.1, color=COLOURS["impact"],
+                scene.add_icosphere("/impact/marker", radius=1.1, color=PALETTE["impact"],
                                     opacity=0.6, position=_pos(state["x"], state["y"], 1.0))
-                scene.add_label("/impact/label",
-                                f"IMPACT: {labels.get(what, what)} at "
-                                f"{outcome['impact_speed_kmh']:.1f} km/h",
+                impact = text["replay3d.impact"].format(
+                    object=labels.get(what, what), speed=f"{outcome['impact_speed_kmh']:.1f}")
+                scene.add_label("/impact/label", impact,
                                 position=_pos(state["x"], state["y"], 6.0))
             if realtime:
                 serializer.insert_sleep(dt)
@@ -214,13 +231,11 @@ def studio() -> Iterator[ReplayStudio]:
         replay_studio.close()
 
 
-def convert_file(recording_path: Path, out_path: Path, replay_studio: ReplayStudio) -> Path:
-    """Recording file -> ``.viser`` file (written then renamed)."""
-    data = replay_studio.convert(load_recording(recording_path))
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.name + ".tmp")
-    tmp.write_bytes(data)
-    tmp.replace(out_path)
+def convert_file(recording_path: Path, out_path: Path, replay_studio: ReplayStudio,
+                 language: str = "en") -> Path:
+    """Recording file -> ``.viser`` file (whole or not at all)."""
+    write_bytes(out_path, replay_studio.convert(load_recording(recording_path),
+                                                language=language))
     return out_path
 
 

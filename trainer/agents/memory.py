@@ -1,9 +1,11 @@
-"""Replay memories: uniform (the study's control) and prioritized accident replay.
+"""Experience memories the learner samples its minibatches from: uniform (the study's control)
+and the accident memory, which is the paper's *prioritized accident replay*.
 
-Prioritized accident replay (Qian et al. 2023) replays the low-reward, accident transitions more
-often so the agent learns what the worst outcomes are. Unlike conventional prioritized replay the
-priority comes from the accident's severity, (|reward| + eps)^alpha, optionally blended with the
-|TD error|. Sampling is proportional on a sum tree: O(log n) to update and to sample.
+Prioritized accident replay (Qian et al. 2023) samples the low-reward, accident transitions more
+often so the agent learns what the worst outcomes are. Unlike conventional prioritized experience
+replay the priority comes from the accident's severity, (|reward| + eps)^alpha, optionally
+blended with the |TD error|. Sampling is proportional on a sum tree: O(log n) to update and to
+sample.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ class SumTree:
         return node - (self.leaves - 1)
 
 
-class UniformReplay:
+class UniformMemory:
     """A ring buffer sampled uniformly: the study's control group."""
 
     def __init__(self, capacity: int, obs_shape: tuple[int, ...], obs_dtype: np.dtype,
@@ -116,7 +118,7 @@ class UniformReplay:
         return self._batch(indices, np.ones(batch_size))
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
-        """Uniform replay has no priorities."""
+        """A uniform memory has no priorities."""
 
     def state(self) -> dict[str, np.ndarray]:
         """Arrays to save for resuming (numpy only: loaded without pickle)."""
@@ -136,8 +138,8 @@ class UniformReplay:
         self.size, self.position = size, int(state["position"])
 
 
-class AccidentReplay(UniformReplay):
-    """Prioritized accident replay on a sum tree.
+class AccidentMemory(UniformMemory):
+    """The paper's prioritized accident replay, on a sum tree.
 
     priority = ((1 - blend) * |reward| + blend * |TD error| + eps) ** alpha. With ``beta`` > 0
     importance weights (N * P(i)) ** -beta, normalised by their maximum, undo the sampling bias,
