@@ -11,14 +11,15 @@ migration that added it did; one from version 1, whose policies called their exp
 from __future__ import annotations
 
 import json
-import os
 from datetime import datetime
 from pathlib import Path
+from typing import IO
 
 from sqlalchemy import DateTime, Engine, Table, func, insert, select
 
 from backend.importer import stored_option
 from backend.models import Answer, Decision, Policy, Replay, Respondent, TrainingWindow
+from dilemma_contract.files import write_atomic
 
 EXPORT_FORMAT = "dilemma-lab/study-data"
 EXPORT_VERSION = 2
@@ -37,19 +38,26 @@ def _encode(value: object) -> object:
 
 
 def export_data(engine: Engine, path: Path) -> dict[str, int]:
-    counts = {}
-    tmp = path.with_name(path.name + ".tmp")
-    with engine.connect() as connection, open(tmp, "w", encoding="utf-8") as out:
-        out.write(json.dumps({"format": EXPORT_FORMAT, "version": EXPORT_VERSION}) + "\n")
-        for model in TABLES:
-            table = model.__table__
-            counts[table.name] = 0
-            for row in connection.execute(select(table).order_by(*table.primary_key.columns)):
-                record = {k: _encode(v) for k, v in row._mapping.items()}
-                out.write(json.dumps({"table": table.name, "row": record}) + "\n")
-                counts[table.name] += 1
-    os.replace(tmp, path)
+    counts: dict[str, int] = {}
+
+    def write(out: IO[bytes]) -> None:
+        out.write(_line({"format": EXPORT_FORMAT, "version": EXPORT_VERSION}))
+        with engine.connect() as connection:
+            for model in TABLES:
+                table = model.__table__
+                counts[table.name] = 0
+                for row in connection.execute(
+                        select(table).order_by(*table.primary_key.columns)):
+                    record = {k: _encode(v) for k, v in row._mapping.items()}
+                    out.write(_line({"table": table.name, "row": record}))
+                    counts[table.name] += 1
+
+    write_atomic(path, write)
     return counts
+
+
+def _line(record: dict) -> bytes:
+    return (json.dumps(record) + "\n").encode("utf-8")
 
 
 def _restored_row(table: Table, stored: dict, renamed: dict[str, str]) -> dict:
