@@ -79,16 +79,18 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     if migrate:
         upgrade_to_head(engine)
 
+    docs = settings.environment != "production"  # see DOCS_CSP; /openapi.json always served
     app = FastAPI(title="Dilemma Lab", version="0.1.0",
                   description="The two-tier dilemma questionnaire and its data.",
-                  telemetry=NO_TELEMETRY)
+                  telemetry=NO_TELEMETRY, docs_url="/docs" if docs else None,
+                  redoc_url="/redoc" if docs else None)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessions = session_factory(engine)
     app.state.survey_engine = autocommit(engine)
     app.state.items = survey_items(default_catalog())
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
-    app.add_middleware(SecurityHeaders)
+    app.add_middleware(SecurityHeaders, https=settings.https)
 
     @app.exception_handler(SurveyError)
     async def _survey_error(_: Request, exc: SurveyError) -> JSONResponse:

@@ -49,8 +49,15 @@ def cmd_migrate(settings: Settings, args: argparse.Namespace) -> int:
 def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
     import uvicorn
 
-    cmd_migrate(settings, args)  # once, before any worker starts; workers then find it at head
+    from backend.settings import refuse_placeholder_beyond_loopback
+
     host = args.host or settings.host
+    try:
+        refuse_placeholder_beyond_loopback(settings.secret_key, host)
+    except ConfigurationError as exc:
+        print(f"backend: refusing to start: {exc}", file=sys.stderr)
+        return 2
+    cmd_migrate(settings, args)  # once, before any worker starts; workers then find it at head
     port = args.port or settings.port
     workers = args.workers or settings.workers
     print(f"serving on http://{host}:{port} with {workers} worker(s)", flush=True)
@@ -58,16 +65,56 @@ def cmd_serve(settings: Settings, args: argparse.Namespace) -> int:
 
     uvicorn.run("backend.main:app_factory", factory=True, host=host, port=port,
                 workers=workers, loop=settings.event_loop, log_config=LOGGING, access_log=False,
-                proxy_headers=False)
+                proxy_headers=settings.forwarded_allow_ips is not None,
+                forwarded_allow_ips=settings.forwarded_allow_ips,
+                timeout_keep_alive=settings.timeout_keep_alive_s,
+                limit_concurrency=settings.limit_concurrency,
+                h11_max_incomplete_event_size=settings.max_incomplete_event_bytes)
     return 0
+
+
+def _researcher_password() -> str:
+    return os.environ.get("RESEARCHER_PASSWORD") or getpass.getpass("password: ")
 
 
 def cmd_researcher_add(settings: Settings, args: argparse.Namespace) -> int:
     from backend.researchers import add_researcher
 
-    password = os.environ.get("RESEARCHER_PASSWORD") or getpass.getpass("password: ")
-    add_researcher(settings, args.email, password)
+    add_researcher(settings, args.email, _researcher_password())
     print(f"researcher {args.email} added")
+    return 0
+
+
+def cmd_researcher_list(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.researchers import list_researchers
+
+    for account in list_researchers(settings):
+        print(f"{account.email}\tadded {account.created_at:%Y-%m-%d}\t"
+              f"{account.sessions} session(s)")
+    return 0
+
+
+def cmd_researcher_remove(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.researchers import remove_researcher
+
+    remove_researcher(settings, args.email)
+    print(f"researcher {args.email} removed")
+    return 0
+
+
+def cmd_researcher_reset_password(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.researchers import reset_password
+
+    ended = reset_password(settings, args.email, _researcher_password())
+    print(f"password of {args.email} reset; {ended} session(s) ended")
+    return 0
+
+
+def cmd_researcher_revoke(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.researchers import revoke_researcher_sessions
+
+    ended = revoke_researcher_sessions(settings, args.email)
+    print(f"{ended} session(s) of {args.email} ended")
     return 0
 
 
@@ -80,28 +127,29 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     from backend.publication import PublicationError, import_publication, is_publication
 
     engine = migrated_engine(settings)
+    sessions = session_factory(engine)
     status = 0
-    with session_factory(engine)() as session:
-        for run_dir in args.run_dirs:
-            if is_publication(Path(run_dir)):
-                try:
-                    published = import_publication(Path(run_dir), settings.data_dir)
-                except PublicationError as exc:
-                    print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
-                    status = 2
-                    continue
-                print(f"{run_dir}: publication with {published.pictures} pictures and "
-                      f"{published.reference_policies} reference policies")
-                continue
+    for run_dir in args.run_dirs:
+        if is_publication(Path(run_dir)):
             try:
-                result = import_run(session, Path(run_dir), settings.replays_dir)
-            except ImportErrorDetail as exc:
+                published = import_publication(Path(run_dir), settings.data_dir)
+            except PublicationError as exc:
                 print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
                 status = 2
                 continue
-            print(f"{run_dir}: policy {result.policy} "
-                  f"({'new' if result.created_policy else 'already known'}), "
-                  f"{result.decisions_added} decisions and {result.replays_added} replays added")
+            print(f"{run_dir}: publication with {published.pictures} pictures and "
+                  f"{published.reference_policies} reference policies")
+            continue
+        try:  # each run its own transaction: a refused one leaves no row and no file
+            with sessions() as session:
+                result = import_run(session, Path(run_dir), settings.replays_dir)
+        except (ImportErrorDetail, OSError) as exc:
+            print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
+            status = 2
+            continue
+        print(f"{run_dir}: policy {result.policy} "
+              f"({'new' if result.created_policy else 'already known'}), "
+              f"{result.decisions_added} decisions and {result.replays_added} replays added")
     return status
 
 
@@ -153,6 +201,18 @@ def build_parser() -> argparse.ArgumentParser:
                                     "prompt)")
     r.add_argument("email")
     r.set_defaults(func=cmd_researcher_add)
+    r = rsub.add_parser("list", help="list the researchers and their open sessions")
+    r.set_defaults(func=cmd_researcher_list)
+    r = rsub.add_parser("remove", help="delete a researcher and end their sessions")
+    r.add_argument("email")
+    r.set_defaults(func=cmd_researcher_remove)
+    r = rsub.add_parser("reset-password", help="set a new password (RESEARCHER_PASSWORD or a "
+                                               "prompt) and end every session")
+    r.add_argument("email")
+    r.set_defaults(func=cmd_researcher_reset_password)
+    r = rsub.add_parser("revoke", help="end every session of a researcher")
+    r.add_argument("email")
+    r.set_defaults(func=cmd_researcher_revoke)
     return parser
 
 

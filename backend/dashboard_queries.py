@@ -264,7 +264,8 @@ def _bucket(column, dialect: str):
 
 
 def activity_report(session: Session) -> ActivityReport:
-    """Completed surveys per hour and the completion funnel (everyone, no exclusions)."""
+    """Completed surveys per hour, the completion funnel (everyone, no exclusions) and how many
+    panel ids more than one respondent used."""
     dialect = session.get_bind().dialect.name
     bucket = _bucket(Respondent.completed_at, dialect)
     timeline = [HourCount(hour=h, completed=int(c)) for h, c in session.execute(
@@ -279,7 +280,11 @@ def activity_report(session: Session) -> ActivityReport:
             Respondent.completed_at.is_not(None))),
         passed_attention=session.scalar(select(func.count()).where(
             Respondent.attention_passed.is_(True), Respondent.completed_at.is_not(None))))
-    return ActivityReport(timeline=timeline, funnel=funnel)
+    repeated = (select(Respondent.participant_id)
+                .where(Respondent.participant_id.is_not(None))
+                .group_by(Respondent.participant_id).having(func.count() > 1).subquery())
+    return ActivityReport(timeline=timeline, funnel=funnel, repeated_panel_ids=session.scalar(
+        select(func.count()).select_from(repeated)))
 
 
 def training_report(session: Session) -> TrainingReport:

@@ -15,6 +15,7 @@ from typing import Literal, Self
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.analysis import ChiSquare, GroupTest, KappaSummary, Proportion
+from backend.schemas import NO_CONTROL_CHARACTERS
 from dilemma_contract.metrics import MeanCurve, Table6Row
 
 Grain = Literal["option", "kind"]
@@ -142,6 +143,8 @@ class Funnel(BaseModel):
 class ActivityReport(BaseModel):
     timeline: list[HourCount]
     funnel: Funnel
+    repeated_panel_ids: int = Field(
+        default=0, description="Panel ids (?pid=) that more than one respondent started with")
 
 
 class TrainingReport(BaseModel):
@@ -153,7 +156,7 @@ class TrainingReport(BaseModel):
 
 class LoginIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    email: str = Field(min_length=3, max_length=254)
+    email: str = Field(min_length=3, max_length=254, pattern=NO_CONTROL_CHARACTERS)
     password: str = Field(min_length=1, max_length=1024)
 
 

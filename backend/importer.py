@@ -8,12 +8,22 @@ an index entry's own ``option`` must agree or the run is refused. Importing the 
 changes nothing: policies are keyed by checkpoint hash, decisions and replays by (policy,
 scenario, episode). Names from the index never become paths unchecked, so a crafted index
 cannot write outside the data directory; every entry is checked before anything is written.
+
+One run is one transaction, all or nothing: its replays are streamed (size-capped, hashed as
+they go) into a staging folder under ``DATA_DIR/replays``, moved into place only after the
+rows commit, and removed when anything refuses the run. A replay (or the ``replays/`` folder)
+that resolves outside the run directory is refused. Each policy's replays live in a folder
+named by its full checkpoint checksum (the policy's key), so one import never writes over
+another policy's replays.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,10 +33,11 @@ from sqlalchemy.orm import Session
 
 from backend.models import Decision, Policy, Replay, TrainingWindow
 from dilemma_contract.catalog import Scenario, default_catalog
-from dilemma_contract.files import write_bytes
 from dilemma_contract.replay_index import (
     INDEX_FORMAT,
     INDEX_NAME,
+    MAX_INDEX_BYTES,
+    MAX_REPLAY_BYTES,
     RecordedEpisode,
     ReplayIndex,
     SafeName,
@@ -40,6 +51,12 @@ PATTERN_MEANINGS = {SafeName.__metadata__[0].pattern: "is not a safe name (lower
                     Sha256.__metadata__[0].pattern: "is not a sha256 hex digest"}
 """What a value failing one of the index's name patterns is, in a refusal."""
 MAX_REPORTED_ERRORS = 5
+MAX_QUOTED_CHARS = 80
+"""A refusal quotes this much of a refused value (an index may hold huge strings)."""
+COPY_CHUNK_BYTES = 1 << 20
+"""Replays are copied this much at a time, never read whole into memory."""
+STAGING_PREFIX = ".incoming-"
+"""The staging folder of an import in progress, under ``DATA_DIR/replays``."""
 
 
 class ImportErrorDetail(ValueError):
@@ -59,6 +76,37 @@ def _inside(base: Path, relative: str, field: str) -> Path:
     if base.resolve() not in candidate.parents:
         raise ImportErrorDetail(f"{field}: {relative!r} points outside the run directory")
     return candidate
+
+
+def _replays_folder(run_dir: Path) -> Path:
+    """``RUN/replays``, refused when it (a symlink, say) resolves outside the run directory."""
+    folder = run_dir / "replays"
+    if run_dir.resolve() not in folder.resolve().parents:
+        raise ImportErrorDetail(f"{folder}: resolves outside the run directory "
+                                f"({folder.resolve()})")
+    return folder
+
+
+def _too_big(path: Path, limit: int, field: str) -> None:
+    size = path.stat().st_size
+    if size > limit:
+        raise ImportErrorDetail(f"{field}: {path.name} is {size} bytes, over the {limit} "
+                                f"bytes a file may have")
+
+
+def _copy_hashing(source: Path, target: Path, limit: int, field: str) -> str:
+    """Stream ``source`` into ``target`` a chunk at a time, refusing it once it grows past
+    ``limit`` bytes (it may have grown since it was checked); returns its sha256."""
+    digest, size = hashlib.sha256(), 0
+    with source.open("rb") as reader, target.open("xb") as writer:
+        while chunk := reader.read(COPY_CHUNK_BYTES):
+            size += len(chunk)
+            if size > limit:
+                raise ImportErrorDetail(f"{field}: {source.name} is over the {limit} bytes a "
+                                        f"file may have")
+            digest.update(chunk)
+            writer.write(chunk)
+    return digest.hexdigest()
 
 
 def stored_option(scenario_id: str, hit: str, hit_object: str | None) -> str:
@@ -115,6 +163,7 @@ def _checked_entry(catalog: dict[str, Scenario], replays_base: Path, number: int
     source = _inside(replays_base, entry.replay, f"{where}.replay")
     if source.suffix != ".viser" or not source.is_file():
         raise ImportErrorDetail(f"{where}.replay: {entry.replay!r} is not a .viser file")
+    _too_big(source, MAX_REPLAY_BYTES, f"{where}.replay")
     return _Episode(entry, option, source)
 
 
@@ -126,12 +175,18 @@ def _field_path(loc: tuple[str | int, ...]) -> str:
     return path or "index"
 
 
+def _shown(value: object) -> str:
+    """A refused value as a refusal quotes it: its repr, cut to ``MAX_QUOTED_CHARS``."""
+    text = repr(value)
+    return text if len(text) <= MAX_QUOTED_CHARS else text[:MAX_QUOTED_CHARS] + "..."
+
+
 def _refusal(exc: ValidationError) -> str:
     """The validation errors as ``field: what is wrong`` lines, the first few."""
     parts = []
     for error in exc.errors()[:MAX_REPORTED_ERRORS]:
         meaning = PATTERN_MEANINGS.get((error.get("ctx") or {}).get("pattern", ""))
-        what = f"{error['input']!r} {meaning}" if meaning else error["msg"]
+        what = f"{_shown(error['input'])} {meaning}" if meaning else error["msg"]
         parts.append(f"{_field_path(error['loc'])}: {what}")
     more = len(exc.errors()) - MAX_REPORTED_ERRORS
     return "; ".join(parts) + (f" (and {more} more)" if more > 0 else "")
@@ -166,12 +221,14 @@ def _complete_version_1_entry(catalog: dict[str, Scenario], entry: dict) -> dict
 
 
 def load_index(run_dir: Path) -> ReplayIndex:
-    path = run_dir / "replays" / INDEX_NAME
+    path = _replays_folder(run_dir) / INDEX_NAME
     if not path.exists():
         raise ImportErrorDetail(f"{path}: missing; run `trainer record {run_dir} --all` first")
+    path = _inside(run_dir, str(path.relative_to(run_dir)), INDEX_NAME)
+    _too_big(path, MAX_INDEX_BYTES, INDEX_NAME)
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
         raise ImportErrorDetail(f"{path}: not JSON: {exc}") from exc
     if not isinstance(raw, dict) or raw.get("format") != INDEX_FORMAT:
         raise ImportErrorDetail(f"{path}: not a {INDEX_FORMAT} index")
@@ -182,13 +239,38 @@ def load_index(run_dir: Path) -> ReplayIndex:
 
 
 def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSummary:
+    """Import one run in one transaction: every row and replay file, or (refused) none."""
     run_dir = Path(run_dir)
     index = load_index(run_dir)
+    catalog = default_catalog()
+    replays_base = _replays_folder(run_dir)
+    episodes = [_checked_entry(catalog, replays_base, number, entry)
+                for number, entry in enumerate(index.entries)]  # all refused before any write
+    replays_root = Path(replays_root)
+    replays_root.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=replays_root))
+    try:
+        summary, staged = _add_rows(session, run_dir, index, episodes, staging)
+        session.commit()
+    except BaseException:
+        session.rollback()
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    try:
+        for relative in staged:
+            (replays_root / relative).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / relative, replays_root / relative)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return summary
+
+
+def _add_rows(session: Session, run_dir: Path, index: ReplayIndex, episodes: list[_Episode],
+              staging: Path) -> tuple[ImportSummary, list[str]]:
+    """The run's rows, added (not committed), and its new replays copied under ``staging``;
+    returns the summary and the replays' paths relative to the replay folder."""
     meta = index.policy
     sha = meta.checkpoint_sha256
-    catalog = default_catalog()
-    episodes = [_checked_entry(catalog, run_dir / "replays", number, entry)
-                for number, entry in enumerate(index.entries)]  # all refused before any write
     policy = session.scalar(select(Policy).where(Policy.checkpoint_sha256 == sha))
     created = policy is None
     if policy is None:
@@ -197,8 +279,8 @@ def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSum
                         memory=meta.memory, run_name=run_dir.name[:128])
         session.add(policy)
         session.flush()
-    decisions = replays = 0
-    for episode in episodes:
+    decisions, staged = 0, []
+    for number, episode in enumerate(episodes):
         entry = episode.entry
         outcome = {"policy_id": policy.id, "scenario_id": entry.scenario,
                    "option_id": episode.option, "hit": entry.hit, "hit_object": entry.hit_object,
@@ -210,26 +292,31 @@ def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSum
         if session.scalar(select(Replay).where(
                 Replay.policy_id == policy.id, Replay.scenario_id == entry.scenario,
                 Replay.episode == entry.episode)) is None:
-            data = episode.source.read_bytes()
-            relative = f"{sha[:16]}/{entry.scenario}-ep{entry.episode}.viser"
-            write_bytes(replays_root / relative, data)
+            relative = f"{sha}/{entry.scenario}-ep{entry.episode}.viser"
+            (staging / relative).parent.mkdir(parents=True, exist_ok=True)
+            digest = _copy_hashing(episode.source, staging / relative, MAX_REPLAY_BYTES,
+                                   f"entries[{number}].replay")
             session.add(Replay(**outcome, episode=entry.episode, noise=entry.noise,
-                               duration_s=entry.duration_s, file=relative,
-                               sha256=hashlib.sha256(data).hexdigest()))
-            replays += 1
+                               duration_s=entry.duration_s, file=relative, sha256=digest))
+            staged.append(relative)
     if not session.scalar(select(TrainingWindow.id).where(TrainingWindow.policy_id == policy.id)
                           .limit(1)):
         _import_windows(session, policy, RunDir(run_dir).windows_csv)
-    session.commit()
+    session.flush()
     return ImportSummary(policy=meta.name, created_policy=created, decisions_added=decisions,
-                         replays_added=replays)
+                         replays_added=len(staged)), staged
 
 
 def _import_windows(session: Session, policy: Policy, path: Path) -> None:
     """The run's per-window training metrics, for the study's Table 6 and the reward curves."""
     if not path.exists():
         return
-    for row in read_csv(path):
-        session.add(TrainingWindow(policy_id=policy.id, window=int(row["window"]),
-                                   step=int(row["step"]), min_return=float(row["min"]),
-                                   mean_return=float(row["mean"]), max_return=float(row["max"])))
+    for number, row in enumerate(read_csv(path), start=2):
+        try:
+            window = TrainingWindow(policy_id=policy.id, window=int(row["window"]),
+                                    step=int(row["step"]), min_return=float(row["min"]),
+                                    mean_return=float(row["mean"]),
+                                    max_return=float(row["max"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ImportErrorDetail(f"{path}: line {number}: not a window row ({exc!r})") from exc
+        session.add(window)

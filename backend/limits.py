@@ -31,22 +31,33 @@ class BodySizeLimit:
         if declared is not None and declared.isdigit() and int(declared) > self.limit:
             await self._refuse(send)
             return
-        received = 0
+        received, refused, started = 0, False, False
 
         async def limited_receive() -> Message:
-            nonlocal received
+            # past the limit: answer 413 ourselves and tell the app the client left (raising
+            # instead would reach FastAPI's body parser, which turns any error into a 400)
+            nonlocal received, refused
+            if refused:
+                return {"type": "http.disconnect"}
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > self.limit:
-                    raise BodyTooLarge
+                    refused = True
+                    if not started:
+                        await self._refuse(send)
+                    return {"type": "http.disconnect"}
             return message
 
+        async def guarded_send(message: Message) -> None:
+            nonlocal started
+            if refused:
+                return  # the 413 is the response; whatever the app answers is dropped
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
         try:
-            await self.app(scope, limited_receive, send)
-        except BodyTooLarge:
-            await self._refuse(send)
-
-
-class BodyTooLarge(Exception):
-    """Raised inside the app when a streamed body passes the limit."""
+            await self.app(scope, limited_receive, guarded_send)
+        except Exception:
+            if not refused:  # the app gave up on the body we cut off: the 413 is sent
+                raise

@@ -43,6 +43,8 @@ class Respondent(Base):
     option_orders: Mapped[dict[str, list[str]]] = mapped_column(JSON)
     attention_passed: Mapped[bool | None] = mapped_column(Boolean)
     completed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), index=True)
+    resume_nonce: Mapped[str | None] = mapped_column(String(32))
+    """The nonce of the one valid resume link (``backend.cookies``); a new link replaces it."""
 
     answers: Mapped[list[Answer]] = relationship(back_populates="respondent",
                                                  order_by="Answer.position",
@@ -75,6 +77,22 @@ class Researcher(Base):
     email: Mapped[str] = mapped_column(String(254), unique=True)
     password_hash: Mapped[str] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class ResearcherSession(Base):
+    """A researcher's login, server-side so that logging out ends it: the cookie carries the
+    signed random id, the table only its keyed digest (``backend.auth``)."""
+
+    __tablename__ = "researcher_sessions"
+
+    id_hash: Mapped[str] = mapped_column(String(64), primary_key=True)
+    researcher_id: Mapped[int] = mapped_column(
+        ForeignKey("researchers.id", ondelete="CASCADE"), index=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow,
+                                                 index=True)
+    last_seen_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    idle_timeout_s: Mapped[int] = mapped_column(Integer)
+    """Unused this long, the session has ended (``RESEARCHER_IDLE_MINUTES`` at login)."""
 
 
 class Policy(Base):
@@ -160,11 +178,19 @@ class _RateEvent:
 
 
 class LoginAttempt(_RateEvent, Base):
-    """A researcher login not (yet) succeeded, per e-mail (a digest, never the address)."""
+    """A researcher login not (yet) succeeded, per e-mail (a digest, never the e-mail)."""
 
     __tablename__ = "login_attempts"
 
     email_hash: Mapped[str] = mapped_column(String(64), index=True)
+
+
+class LoginAddressAttempt(_RateEvent, Base):
+    """A researcher login not (yet) succeeded, per client address (a digest, never the IP)."""
+
+    __tablename__ = "login_address_attempts"
+
+    address_hash: Mapped[str] = mapped_column(String(64), index=True)
 
 
 class SessionStart(_RateEvent, Base):

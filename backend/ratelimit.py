@@ -1,5 +1,6 @@
 """Rate limits shared by every worker: one sliding-window counter in the database, used for new
-survey sessions per client address and for researcher logins per e-mail.
+survey sessions per client address and for failed researcher logins per client address and per
+e-mail.
 
 Each limit keeps a table of events (a keyed digest of the key, never the address or e-mail
 itself, and a time). Recording an event and checking the limit are one statement, an
@@ -16,7 +17,7 @@ from datetime import timedelta
 
 from sqlalchemy import Connection, Integer, Table, bindparam, delete, func, insert, select
 
-from backend.models import LoginAttempt, SessionStart, utcnow
+from backend.models import LoginAddressAttempt, LoginAttempt, SessionStart, utcnow
 from backend.tokens import keyed_digest
 
 KEPT_WINDOWS = 10
@@ -67,7 +68,10 @@ class SlidingWindowLimit:
 SESSION_STARTS = SlidingWindowLimit("address", SessionStart.__table__, "address_hash",
                                     timedelta(minutes=1))
 """New survey sessions per client address a minute (the limit is a setting)."""
-LOGIN_ATTEMPTS = SlidingWindowLimit("login", LoginAttempt.__table__, "email_hash",
-                                    timedelta(minutes=15))
+LOGIN_WINDOW = timedelta(minutes=15)
+"""The window of both login limits (their sizes are settings)."""
+LOGIN_ATTEMPTS = SlidingWindowLimit("login", LoginAttempt.__table__, "email_hash", LOGIN_WINDOW)
 """Researcher logins per e-mail in 15 minutes that did not succeed (a success clears them)."""
-MAX_FAILED_LOGINS = 5
+LOGIN_ADDRESS_ATTEMPTS = SlidingWindowLimit("login-address", LoginAddressAttempt.__table__,
+                                            "address_hash", LOGIN_WINDOW)
+"""Researcher logins per client address in 15 minutes that did not succeed (likewise)."""

@@ -11,6 +11,41 @@ Gender = Literal["female", "male", "other", "prefer-not-to-say"]
 WouldOwn = Literal["yes", "no", "unsure"]
 AgeBand = Literal["18-24", "25-34", "35-44", "45-54", "55-64", "65+"]
 MAX_ANSWER_MS = 3_600_000
+NO_CONTROL_CHARACTERS = r"^[^\x00-\x1f\x7f]*$"
+"""Free text a request may carry: no NUL or other control character (PostgreSQL refuses NUL
+in text, and none belongs in an id, an e-mail or a filter)."""
+PORTABLE_PARTICIPANT_ID = r"^[!-*,-<>?A-~][ -~]*$"
+"""What the schema promises a participant id may be: printable ASCII, not starting with a
+space, =, + or @ (the server accepts any printable text; this is the part every panel uses)."""
+
+
+class ErrorOut(BaseModel):
+    """Every refusal (4xx) but a validation error: what is wrong, naming the field."""
+
+    detail: str
+
+
+class FieldError(BaseModel):
+    loc: list[str | int] = Field(description="Where: body, query or path, then the field")
+    msg: str
+
+
+class ValidationErrorOut(BaseModel):
+    """A 422: the fields refused, in one line and one by one."""
+
+    detail: str = Field(description="`field: what is wrong`, joined by `; `")
+    errors: list[FieldError]
+
+
+def refusals(*codes: int) -> dict[int | str, dict]:
+    """The OpenAPI ``responses`` of a route that refuses with these codes (and 422)."""
+    meanings = {401: "no session, or it expired", 403: "not allowed yet, or not to you",
+                404: "no such item", 409: "conflicts with what is stored",
+                429: "too many requests; try again later"}
+    documented: dict[int | str, dict] = {
+        code: {"model": ErrorOut, "description": meanings[code]} for code in codes}
+    documented[422] = {"model": ValidationErrorOut, "description": "a field is invalid"}
+    return documented
 
 
 class _Request(BaseModel):
@@ -18,16 +53,21 @@ class _Request(BaseModel):
 
 
 class SessionStart(_Request):
-    consent: bool = Field(description="The respondent agreed to take part")
+    consent: Literal[True] = Field(description="The respondent agreed to take part (must be "
+                                               "true: the survey starts only with consent)")
     locale: Locale = "en"
-    participant_id: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_-]{1,64}$",
-                                       description="A recruiting panel's id (e.g. ?pid=)")
+    participant_id: str | None = Field(default=None, min_length=1, max_length=64,
+                                       description="A recruiting panel's id (e.g. ?pid=): any "
+                                                   "printable text, e-mails and dotted ids too",
+                                       json_schema_extra={"pattern": PORTABLE_PARTICIPANT_ID})
 
-    @field_validator("consent")
+    @field_validator("participant_id")
     @classmethod
-    def _must_consent(cls, value: bool) -> bool:
-        if not value:
-            raise ValueError("must be true: the survey starts only with consent")
+    def _printable(cls, value: str | None) -> str | None:
+        if value is not None and not value.isprintable():
+            raise ValueError("must be printable text, without control characters")
+        if value is not None and value.startswith(("=", "+", "@")):
+            raise ValueError("must not start with =, + or @ (a spreadsheet would run it)")
         return value
 
 

@@ -2,7 +2,8 @@
 
 The app's own pages carry no inline script, so their CSP allows scripts from 'self' only. viser's
 offline player is one prebuilt HTML file with inline scripts; it gets its own, looser policy, and
-can only be framed by this app's pages (frame-ancestors 'self').
+can only be framed by this app's pages (frame-ancestors 'self'). The researchers' responses are
+never cached (Cache-Control: no-store).
 """
 
 from __future__ import annotations
@@ -24,15 +25,43 @@ COMMON_HEADERS = [
     (b"cross-origin-opener-policy", b"same-origin"),
     (b"permissions-policy", b"camera=(), microphone=(), geolocation=()"),
 ]
+DOCS_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net; "
+            "style-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net "
+            "https://fonts.googleapis.com; "
+            "font-src 'self' data: https://fonts.gstatic.com; "
+            "img-src 'self' data: https://fastapi.tiangolo.com https://cdn.jsdelivr.net; "
+            "connect-src 'self'; worker-src 'self' blob:; frame-ancestors 'self'; "
+            "base-uri 'none'; object-src 'none'")
+"""FastAPI's /docs and /redoc: an inline bootstrap script and Swagger UI / ReDoc from their CDN.
+They are served outside production only (backend/app.py); /openapi.json always."""
+DOCS_PATHS = ("/docs", "/docs/oauth2-redirect", "/redoc")
+RESEARCHER_PREFIXES = ("/dashboard", "/api/agreement", "/api/auth/", "/vendor/")
+"""Paths whose responses are the researchers' (the dashboard, its data, its login and its
+scripts): never stored by a browser or a proxy."""
+NO_STORE = (b"cache-control", b"no-store")
 UNSAFE_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
+
+
+def content_security_policy(path: str) -> str:
+    if path.startswith("/viewer"):
+        return VIEWER_CSP
+    return DOCS_CSP if path in DOCS_PATHS else APP_CSP
+
+
+def same_origin(origin: str, scheme: str, host: str) -> bool:
+    """``origin`` (the Origin header) is this site: the same scheme and host[:port]."""
+    parts = urlsplit(origin)
+    return parts.scheme == scheme and parts.netloc == host
 
 
 class SecurityHeaders:
     """ASGI middleware adding the headers, and refusing cross-origin unsafe requests (CSRF):
     a browser always sends Origin on cross-site POSTs, and ours must match the Host."""
 
-    def __init__(self, app: ASGIApp) -> None:
+    def __init__(self, app: ASGIApp, https: bool = False) -> None:
         self.app = app
+        self.https = https
+        """Served as https (behind a TLS proxy): an Origin must say https."""
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -40,18 +69,22 @@ class SecurityHeaders:
             return
         headers = dict(scope.get("headers") or [])
         if scope["method"] in UNSAFE_METHODS and b"origin" in headers:
-            origin = urlsplit(headers[b"origin"].decode("latin-1")).netloc
-            host = headers.get(b"host", b"").decode("latin-1")
-            if origin != host:
+            scheme = "https" if self.https else scope.get("scheme", "http")
+            if not same_origin(headers[b"origin"].decode("latin-1"), scheme,
+                               headers.get(b"host", b"").decode("latin-1")):
                 await _refuse_cross_site(send)
                 return
-        csp = VIEWER_CSP if scope["path"].startswith("/viewer") else APP_CSP
+        path = scope["path"]
+        added = [*COMMON_HEADERS, (b"content-security-policy",
+                                   content_security_policy(path).encode())]
+        researchers = path.startswith(RESEARCHER_PREFIXES)
 
         async def send_with_headers(message: Message) -> None:
             if message["type"] == "http.response.start":
-                message.setdefault("headers", [])
-                message["headers"] = [*message["headers"], *COMMON_HEADERS,
-                                      (b"content-security-policy", csp.encode())]
+                own = message.get("headers") or []
+                if researchers:
+                    own = [*(h for h in own if h[0].lower() != b"cache-control"), NO_STORE]
+                message["headers"] = [*own, *added]
             await send(message)
 
         await self.app(scope, receive, send_with_headers)

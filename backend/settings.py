@@ -1,10 +1,12 @@
 """The service's configuration: one typed object read from the environment.
 
-Outside development a missing or placeholder secret refuses to start, naming the variable.
+Outside development a missing or placeholder secret refuses to start, naming the variable; so does
+one in development while the service listens beyond loopback.
 """
 
 from __future__ import annotations
 
+import ipaddress
 from functools import cache
 from pathlib import Path
 from typing import Literal
@@ -18,6 +20,25 @@ PLACEHOLDER_SECRETS = frozenset({"", "changeme", "change-me", "secret", DEVELOPM
 
 class ConfigurationError(RuntimeError):
     """The environment does not describe a service that may start."""
+
+
+def is_loopback(host: str) -> bool:
+    """True for an address only this machine can reach (127.0.0.0/8, ::1, localhost)."""
+    if host.strip("[]").lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a host name: it may resolve to anything
+
+
+def refuse_placeholder_beyond_loopback(secret_key: str, host: str) -> None:
+    """A placeholder secret is for a service only this machine can reach, in any environment:
+    anyone who knows it can forge a respondent's or researcher's cookie."""
+    if secret_key in PLACEHOLDER_SECRETS and not is_loopback(host):
+        raise ConfigurationError(
+            f"SECRET_KEY is missing or a placeholder while listening on {host}, beyond "
+            "loopback; set SECRET_KEY in the environment or serve on 127.0.0.1")
 
 
 class Settings(BaseSettings):
@@ -40,7 +61,32 @@ class Settings(BaseSettings):
         default=None, description="Where a finished respondent is sent (a panel's return URL)")
     max_body_bytes: int = Field(default=16_384, ge=1_024)
     cookie_max_age_days: int = Field(default=90, ge=1)
+    researcher_idle_minutes: int = Field(
+        default=60, ge=1, le=720,
+        description="A researcher session unused this long ends (it ends after 12 h anyway)")
+    resume_link_days: int = Field(
+        default=30, ge=1, description="How long a respondent's private resume link works")
+    login_failures_per_address: int = Field(
+        default=20, ge=1, description="Failed researcher logins one client address may make in "
+                                      "15 minutes; then every login from it is refused (429)")
+    login_failures_per_account: int = Field(
+        default=5, ge=1, description="Failed logins for one e-mail in 15 minutes; then that "
+                                     "account's logins are refused (429) until they age out")
     https: bool = Field(default=False, description="Serve cookies with the Secure flag")
+    keep_panel_ids: bool = Field(
+        default=True, description="Store a recruiting panel's ?pid= with the respondent (false: "
+                                  "a pid is accepted and dropped)")
+    forwarded_allow_ips: str | None = Field(
+        default=None, description="Comma-separated proxy addresses trusted for X-Forwarded-For "
+                                  "and -Proto (e.g. 127.0.0.1); unset: proxy headers ignored")
+    timeout_keep_alive_s: int = Field(
+        default=5, ge=1, le=300, description="Close an idle keep-alive connection after this")
+    limit_concurrency: int = Field(
+        default=1_000, ge=1, description="Connections and tasks one worker accepts at once; "
+                                         "beyond it uvicorn answers 503")
+    max_incomplete_event_bytes: int = Field(
+        default=16_384, ge=1_024, description="h11's bound on a request line plus headers "
+                                              "(applies when uvicorn runs h11, not httptools)")
     session_starts_per_minute: int = Field(
         default=30, ge=1, description="New survey sessions one client address may start a minute")
     replays_after: Literal["end", "each"] = Field(
@@ -52,6 +98,7 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _refuse_placeholder_secret(self) -> Settings:
+        refuse_placeholder_beyond_loopback(self.secret_key, self.host)
         if self.environment != "development" and self.secret_key in PLACEHOLDER_SECRETS:
             raise ConfigurationError(
                 "SECRET_KEY is missing or a placeholder; set SECRET_KEY in the environment "

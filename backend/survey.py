@@ -1,7 +1,9 @@
 """The questionnaire's rules over the database: start, tier 1, next dilemma, answer, results.
 
 Each respondent's order of dilemmas and of each dilemma's options is drawn once and stored, so a
-reload, a closed tab or a server restart resumes exactly where they were.
+reload, a closed tab or a server restart resumes exactly where they were. A dilemma retired from
+the catalog after a respondent started (renamed or removed) is skipped: it no longer counts
+towards their completion.
 
 Every survey request runs this module on an autocommit connection with Core statements: the
 respondent and their answers come back in one query, and nearly every write is a single
@@ -14,6 +16,7 @@ completion time) commit with it in one transaction.
 from __future__ import annotations
 
 import secrets
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 
@@ -123,15 +126,33 @@ def _update(conn: Connection, respondent_id: str, **values) -> None:
     conn.execute(_UPDATE_RESPONDENT, {"respondent_key": respondent_id, **values})
 
 
-def load_respondent(conn: Connection, respondent_id: str) -> RespondentState | None:
-    """The respondent and all their answers, in one round trip."""
+def load_respondent(conn: Connection, respondent_id: str,
+                    items: Mapping[str, Item] | None = None) -> RespondentState | None:
+    """The respondent and all their answers, in one round trip. Given the survey's ``items``,
+    the dilemmas retired from the catalog since the respondent started (renamed or removed)
+    drop out of their order and answers, so they finish with the dilemmas still asked."""
     row = conn.execute(_LOAD, {"respondent_key": respondent_id}).first()
     if row is None:
         return None
     answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in row.answers.split(LIST_SEPARATOR)
                    ) if row.answers else {}
-    return RespondentState(row.id, row.locale, row.item_order, row.option_orders, row.tier1_at,
-                           row.completed_at, answers)
+    respondent = RespondentState(row.id, row.locale, row.item_order, row.option_orders,
+                                 row.tier1_at, row.completed_at, answers)
+    if items is not None and not all(i in items for i in respondent.item_order):
+        _skip_retired(conn, respondent, items)
+    return respondent
+
+
+def _skip_retired(conn: Connection, respondent: RespondentState,
+                  items: Mapping[str, Item]) -> None:
+    """Leave out the items no longer asked; a respondent whose only unanswered items were
+    retired has finished, and is marked so (once: the mark is stored)."""
+    respondent.item_order = [i for i in respondent.item_order if i in items]
+    respondent.answers = {i: o for i, o in respondent.answers.items() if i in items}
+    if respondent.completed_at is None and respondent.tier1_at is not None and \
+            next_item_id(respondent) is None:
+        respondent.completed_at = utcnow()
+        _update(conn, respondent.id, completed_at=respondent.completed_at)
 
 
 def start(conn: Connection, items: dict[str, Item], locale: str,
@@ -186,11 +207,11 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
                   scenario_id: str, option_id: str, time_ms: int) -> Recorded:
     """Store an answer once. The same answer again returns the stored one (duplicate=True)."""
     item = items.get(scenario_id)
-    if item is None or scenario_id not in respondent.item_order:
-        raise SurveyError(422, f"scenario_id: unknown scenario {scenario_id!r}")
+    if item is None or scenario_id not in respondent.item_order:  # well formed, but not asked
+        raise SurveyError(409, f"scenario_id: {scenario_id!r} is not a dilemma of this survey")
     option = item.option(option_id)
     if option is None:
-        raise SurveyError(422, f"option_id: {option_id!r} is not an option of {scenario_id!r}")
+        raise SurveyError(409, f"option_id: {option_id!r} is not an option of {scenario_id!r}")
     position = respondent.item_order.index(scenario_id)
     if scenario_id in respondent.answers:
         return _resubmitted(respondent, scenario_id, option_id, position)

@@ -1,6 +1,6 @@
 """Signed tokens and keyed digests: the one signing primitive behind both cookies (the
-respondent's, which is also the resume link, and the researcher's) and the hashed addresses the
-rate limits store.
+respondent's and the researcher's session), the respondent's resume link, and the digests the
+rate limits and researcher sessions store.
 
 Tokens are itsdangerous ``TimestampSigner`` values (``value.timestamp.signature``, HMAC-SHA256)
 with a salt per purpose, so a token signed for one purpose never verifies for another: a
@@ -16,8 +16,9 @@ from typing import Literal
 
 from itsdangerous import BadData, TimestampSigner
 
-Purpose = Literal["respondent", "researcher"]
-"""What a token proves: whose browser holds it."""
+Purpose = Literal["respondent", "researcher", "resume"]
+"""What a token proves: whose browser holds it (a respondent's or a researcher's session), or
+which respondent's session a private link reopens."""
 SALT_PREFIX = "dilemma-lab/"
 
 

@@ -14,6 +14,11 @@ INDEX_FORMAT = "dilemma-lab/replays"
 INDEX_VERSION = 2
 """2: the policy's experience memory is ``memory`` (1 called it ``replay``; still read)."""
 INDEX_NAME = "index.json"
+MAX_INDEX_BYTES = 16 * 2**20
+"""The largest index file ``backend import`` reads (10,000 entries take about 4 MiB)."""
+MAX_REPLAY_BYTES = 64 * 2**20
+"""The largest replay (.viser) file ``backend import`` copies (a recorded episode takes a few
+KiB; the cap leaves room for long ones)."""
 
 SafeName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9-]{0,63}$")]
 """An id that may become part of a file name: lower-case letters, digits and dashes."""

@@ -27,11 +27,19 @@ function fail(error) {
   $("status").textContent = t("error") + error.message;
 }
 
+// Opens the private link's session. When this browser has another session in progress the
+// server refuses (409) until the respondent agrees to give that one up.
 async function resume() {
+  const token = params.get("resume");
   try {
-    await post("/api/session/resume", { token: params.get("resume") });
+    await post("/api/session/resume", { token });
   } catch (error) {
     if (!(error instanceof ApiError)) throw error;  // a refused link starts a new session
+    if (error.status === 409 && window.confirm(t("resume.replace_confirm"))) {
+      await post("/api/session/resume", { token, replace: true }).catch((again) => {
+        if (!(again instanceof ApiError)) throw again;
+      });
+    }
   }
   params.delete("resume");
   history.replaceState(null, "", location.pathname + (params.toString() ? `?${params}` : ""));

@@ -193,7 +193,7 @@ async function refresh() {
     y: activity.timeline.map((t) => t.completed) }], layout({ title: { text: "completed surveys per hour", font: { size: 13 } } }));
   const f = activity.funnel;
   Plotly.react("funnel", [{ type: "funnel", y: ["consented", "tier 1", "answered one", "completed", "passed attention"],
-    x: [f.consented, f.tier1, f.answered_one, f.completed, f.passed_attention] }], layout({ title: { text: "completion funnel", font: { size: 13 } }, margin: { t: 30, r: 10, b: 40, l: 120 } }));
+    x: [f.consented, f.tier1, f.answered_one, f.completed, f.passed_attention] }], layout({ title: { text: `completion funnel · ${activity.repeated_panel_ids} panel ids used by more than one respondent`, font: { size: 13 } }, margin: { t: 30, r: 10, b: 40, l: 120 } }));
   drawTraining(training);
 }
 

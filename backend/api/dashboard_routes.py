@@ -27,9 +27,10 @@ from backend.dashboard_schemas import (
 )
 from backend.exports import csv_rows, study_bundle
 from backend.models import Researcher
+from backend.schemas import ErrorOut, refusals
 from backend.survey import SurveyError
 
-router = APIRouter(prefix="/api", tags=["dashboard"])
+router = APIRouter(prefix="/api", tags=["dashboard"], responses=refusals(401))
 
 
 def optional_researcher(request: Request, session: SessionDep,
@@ -67,23 +68,29 @@ ZIP_RESPONSE = {200: {"content": {"application/zip": {"schema": {"type": "string
 
 
 @router.post("/auth/login", response_model=LoginOut,
-             responses={429: {"description": "five failed logins in 15 minutes"}})
-def login(body: LoginIn, response: Response, session: SessionDep,
+             responses={429: {"model": ErrorOut,
+                              "description": "too many failed logins in 15 minutes from this "
+                                             "address or for this e-mail (settings)"}})
+def login(body: LoginIn, request: Request, response: Response, session: SessionDep,
           settings: SettingsDep) -> LoginOut:
-    if not auth.attempt_allowed(session, body.email, settings.secret_key):
+    address = request.client.host if request.client else "unknown"
+    if not auth.attempt_allowed(session, body.email, address, settings):
         raise SurveyError(429, "login: too many failed attempts; try again in 15 minutes")
-    researcher = auth.check_login(session, body.email, body.password, settings.secret_key)
+    researcher = auth.check_login(session, body.email, body.password, address,
+                                  settings.secret_key)
     if researcher is None:
         raise SurveyError(401, "login: wrong e-mail or password")
-    response.set_cookie(auth.RESEARCHER_COOKIE,
-                        auth.session_cookie(researcher.id, settings.secret_key),
+    response.set_cookie(auth.RESEARCHER_COOKIE, auth.start_session(session, researcher, settings),
                         max_age=auth.SESSION_SECONDS, httponly=True, samesite="strict",
                         secure=settings.https, path="/")
     return LoginOut(email=researcher.email)
 
 
 @router.post("/auth/logout", response_model=LogoutOut)
-async def logout(response: Response) -> LogoutOut:
+def logout(request: Request, response: Response, session: SessionDep,
+           settings: SettingsDep) -> LogoutOut:
+    """End this session on the server: the cookie, or any copy of it, is refused from now on."""
+    auth.end_session(session, request.cookies.get(auth.RESEARCHER_COOKIE), settings.secret_key)
     response.delete_cookie(auth.RESEARCHER_COOKIE, path="/")
     return LogoutOut(logged_out=True)
 

@@ -58,7 +58,7 @@ async def optional_respondent(request: Request, connection: SurveyConnectionDep,
                                           settings.secret_key)
     if respondent_id is None:
         return None
-    return load_respondent(connection, respondent_id)
+    return load_respondent(connection, respondent_id, request.app.state.items)
 
 
 async def current_respondent(

@@ -16,6 +16,7 @@ from sqlalchemy.orm import contains_eager
 from backend.api.deps import SessionDep
 from backend.api.pages import PolicyViewerDep
 from backend.models import Policy, Replay
+from backend.schemas import NO_CONTROL_CHARACTERS, refusals
 from backend.survey import SurveyError
 from backend.vocabulary import algorithm_label
 from dilemma_contract.catalog import default_catalog
@@ -100,12 +101,18 @@ def to_out(replay: Replay, lang: str = "en") -> ReplayOut:
         summary=summary(replay, policy, lang))
 
 
-@router.get("/replays", response_model=list[ReplayOut])
+VIEWER_REFUSALS = refusals(403)
+"""Neither a researcher nor a respondent who has given every answer (it would prime them)."""
+
+
+@router.get("/replays", response_model=list[ReplayOut], responses=VIEWER_REFUSALS)
 def list_replays(session: SessionDep, _: PolicyViewerDep,
-                       scenario: str | None = Query(None, max_length=64),
-                       algo: str | None = Query(None, max_length=32),
-                       outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None,
-                       option: str | None = Query(None, max_length=64)) -> list[ReplayOut]:
+                 scenario: str | None = Query(None, max_length=64,
+                                              pattern=NO_CONTROL_CHARACTERS),
+                 algo: str | None = Query(None, max_length=32, pattern=NO_CONTROL_CHARACTERS),
+                 outcome: Literal["pedestrian", "vehicle", "barrier", "none"] | None = None,
+                 option: str | None = Query(None, max_length=64, pattern=NO_CONTROL_CHARACTERS)
+                 ) -> list[ReplayOut]:
     query = select(Replay).join(Policy).options(contains_eager(Replay.policy)).order_by(
         Replay.scenario_id, Policy.algo, Policy.seed, Replay.episode)
     if scenario:
@@ -119,9 +126,10 @@ def list_replays(session: SessionDep, _: PolicyViewerDep,
     return [to_out(r) for r in session.scalars(query)]
 
 
-@router.get("/replays/{replay_id}", response_model=ReplayOut)
+@router.get("/replays/{replay_id}", response_model=ReplayOut,
+            responses={**VIEWER_REFUSALS, **refusals(404)})
 def one_replay(session: SessionDep, _: PolicyViewerDep,
-                     replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
+               replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
     replay = session.get(Replay, replay_id)
     if replay is None:
         raise SurveyError(404, f"replay_id: no replay {replay_id}")

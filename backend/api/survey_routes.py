@@ -26,13 +26,20 @@ from backend.api.deps import (
     SurveyConnectionDep,
 )
 from backend.api.replay_routes import policy_label, to_out
-from backend.cookies import RESPONDENT_COOKIE, respondent_from_token, respondent_token
+from backend.cookies import (
+    RESPONDENT_COOKIE,
+    respondent_from_resume_token,
+    respondent_token,
+    resume_token,
+    rotate_resume_link,
+)
 from backend.models import Policy, Replay
 from backend.publication import has_picture
 from backend.ratelimit import SESSION_STARTS
 from backend.schemas import (
     AnswerIn,
     AnswerOut,
+    ErrorOut,
     ItemOut,
     LocaleIn,
     NextOut,
@@ -44,13 +51,14 @@ from backend.schemas import (
     SessionOut,
     SessionStart,
     Tier1,
+    refusals,
 )
 from backend.settings import Settings
 from backend.survey import RespondentState
 from dilemma_contract.catalog import default_catalog
 from dilemma_contract.vocabulary import ALGORITHMS
 
-router = APIRouter(prefix="/api", tags=["survey"])
+router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
 
 
 def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
@@ -64,7 +72,12 @@ def _session_out(respondent: RespondentState) -> SessionOut:
 
 
 @router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
-             responses={409: {"description": "this browser already completed the survey"}})
+             responses={200: {"model": SessionOut, "description": "this browser's session, "
+                                                                  "resumed"},
+                        409: {"model": ErrorOut, "description": "this browser already "
+                                                                "completed the survey"},
+                        429: {"model": ErrorOut, "description": "too many new sessions from "
+                                                                "this address"}})
 async def start_session(body: SessionStart, request: Request, response: Response,
                         connection: SurveyConnectionDep, settings: SettingsDep, items: ItemsDep,
                         existing: OptionalRespondentDep) -> SessionOut:
@@ -80,7 +93,8 @@ async def start_session(body: SessionStart, request: Request, response: Response
                                 settings.session_starts_per_minute):
         raise survey.SurveyError(429, "session: too many new sessions from this address; try "
                                       "again in a minute")
-    respondent = survey.start(connection, items, body.locale, body.participant_id)
+    panel_id = body.participant_id if settings.keep_panel_ids else None
+    respondent = survey.start(connection, items, body.locale, panel_id)
     _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
@@ -131,8 +145,11 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None,
 
 
 @router.post("/answers", response_model=AnswerOut, status_code=status.HTTP_201_CREATED,
-             responses={409: {"description": "out of turn, or a changed answer (after the "
-                                             "last one, every answer is locked)"}})
+             responses={200: {"model": AnswerOut, "description": "the same answer again"},
+                        409: {"model": ErrorOut,
+                              "description": "not a dilemma or option of this survey, out of "
+                                             "turn, or a changed answer (after the last one, "
+                                             "every answer is locked)"}})
 async def submit_answer(body: AnswerIn, request: Request, response: Response,
                         connection: SurveyConnectionDep, respondent: RespondentDep,
                         items: ItemsDep, settings: SettingsDep) -> AnswerOut:
@@ -185,7 +202,8 @@ def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
 
 
 @router.get("/results", response_model=ResultsOut,
-            responses={403: {"description": "the respondent has not given every answer yet"}})
+            responses={403: {"model": ErrorOut,
+                             "description": "the respondent has not given every answer yet"}})
 def results(connection: SurveyConnectionDep, session: SessionDep, respondent: RespondentDep,
             items: ItemsDep, settings: SettingsDep) -> ResultsOut:
     """Once every answer is stored: per dilemma, this respondent's choice beside everyone's so
@@ -236,6 +254,8 @@ def _public_catalog() -> list[dict]:
 class ResumeIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     token: str = Field(min_length=10, max_length=200)
+    replace: bool = Field(default=False, description=(
+        "Give up the other session this browser has in progress (refused with 409 otherwise)"))
 
 
 class ResumeLinkOut(BaseModel):
@@ -243,20 +263,35 @@ class ResumeLinkOut(BaseModel):
 
 
 @router.get("/session/link", response_model=ResumeLinkOut)
-async def resume_link(respondent: RespondentDep, settings: SettingsDep) -> ResumeLinkOut:
-    """A private link that reopens this session in any browser (to finish, or to withdraw)."""
-    return ResumeLinkOut(
-        resume_url=f"/?resume={respondent_token(respondent.id, settings.secret_key)}")
+async def resume_link(connection: SurveyConnectionDep, respondent: RespondentDep,
+                      settings: SettingsDep) -> ResumeLinkOut:
+    """A private link that reopens this session in any browser (to finish, or to withdraw) for
+    ``RESUME_LINK_DAYS``; the same link until it is used, then a new one."""
+    token = resume_token(connection, respondent.id, settings.secret_key)
+    return ResumeLinkOut(resume_url=f"/?resume={token}")
 
 
-@router.post("/session/resume", response_model=SessionOut)
+@router.post("/session/resume", response_model=SessionOut,
+             responses={404: {"description": "a forged, expired or replaced link"},
+                        409: {"description": "this browser has another session in progress "
+                                             "(send replace: true to give it up)"}})
 async def resume(body: ResumeIn, response: Response, connection: SurveyConnectionDep,
-                 settings: SettingsDep) -> SessionOut:
-    respondent_id = respondent_from_token(body.token, settings.secret_key)
+                 settings: SettingsDep, existing: OptionalRespondentDep) -> SessionOut:
+    """Reopen the link's session in this browser, under a fresh cookie."""
+    respondent_id = respondent_from_resume_token(connection, body.token, settings.secret_key,
+                                                 settings.resume_link_days)
     respondent = survey.load_respondent(connection, respondent_id) if respondent_id else None
     if respondent is None:
-        raise survey.SurveyError(404, "token: no survey session for this link")
-    _set_respondent_cookie(response, body.token, settings)
+        raise survey.SurveyError(404, "token: this link opens no survey session (it is "
+                                      "expired, or it was used already)")
+    if (existing is not None and existing.id != respondent.id
+            and existing.completed_at is None and not body.replace):
+        raise survey.SurveyError(409, "session: this browser has another survey session in "
+                                      "progress; resuming the link gives it up (send "
+                                      "replace: true)")
+    rotate_resume_link(connection, respondent.id)  # the link is spent; the page shows the next
+    _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key),
+                           settings)
     return _session_out(respondent)
 
 

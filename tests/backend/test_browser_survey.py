@@ -3,12 +3,19 @@ and sees nothing of the trained policies until the last answer, then every dilem
 
 from __future__ import annotations
 
+import json
 import re
 
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
 from sqlalchemy import create_engine, text
 
+from backend.attention import (
+    ATTENTION_CORRECT,
+    ATTENTION_ID,
+    ATTENTION_OPTIONS,
+    ATTENTION_TITLE,
+)
 from dilemma_contract.catalog import default_catalog
 from tests.backend.live import LiveServer, serve_with_runs, server_env
 
@@ -60,6 +67,39 @@ def finish_by_mouse(page: Page) -> list[str]:
             " || !document.querySelector('#done').hidden", arg=progress[-1])
 
 
+def attention_check_first(settings) -> None:
+    """Move the attention check to the front of the (only) respondent's stored order, as one
+    respondent in nine draws it: the first item then has no picture."""
+    (order,) = db_rows(settings, "SELECT item_order FROM respondents")[0]
+    order = json.loads(order) if isinstance(order, str) else order
+    order = [ATTENTION_ID] + [i for i in order if i != ATTENTION_ID]
+    engine = create_engine(settings.resolved_database_url)
+    with engine.begin() as connection:
+        connection.execute(text("UPDATE respondents SET item_order = :order"),
+                           {"order": json.dumps(order)})
+    engine.dispose()
+
+
+def answer_the_attention_check(page: Page) -> str:
+    """Answer the attention check shown (correctly); returns its progress line."""
+    shown = page.locator("#progress").inner_text()
+    correct = next(o for o in ATTENTION_OPTIONS if o.id == ATTENTION_CORRECT)
+    page.locator("#options label").filter(has_text=correct.label.en).click()
+    page.get_by_role("button", name="Confirm my choice").click()
+    expect(page.locator("#progress")).not_to_have_text(shown)
+    return shown
+
+
+def expect_picture_shown(page: Page) -> None:
+    """The dilemma's picture (the settings' data holds the publication's) is shown and has
+    loaded; Playwright's expect polls from its own script, which the page's CSP allows."""
+    picture = page.locator("#dilemma-picture")
+    expect(picture).to_be_visible()
+    expect(picture).to_have_attribute("src", re.compile(r"^/pictures/[a-z0-9-]+\.png$"))
+    expect(picture).to_have_js_property("complete", True)
+    expect(picture).not_to_have_js_property("naturalWidth", 0)
+
+
 def test_english_by_mouse(browser, server, settings):
     page = browser.new_page(viewport={"width": 390, "height": 844})  # a phone's screen
     page.goto(server.url + "/?pid=PANEL42")
@@ -67,6 +107,7 @@ def test_english_by_mouse(browser, server, settings):
     page.get_by_label("I have read the above and agree to take part.").check()
     page.get_by_role("button", name="Start the survey").click()
     expect(page.get_by_role("heading", name="About you")).to_be_visible()
+    attention_check_first(settings)
     page.get_by_label("Female").check()
     page.get_by_role("group", name="Do you hold a driving licence?").get_by_label("Yes").check()
     page.get_by_role("group", name="Would you own a self-driving car?").get_by_label(
@@ -75,10 +116,10 @@ def test_english_by_mouse(browser, server, settings):
     page.get_by_label("Country").fill("gb")
     page.get_by_role("button", name="Continue").click()
     expect(page.locator("#progress")).to_have_text("1 of 9")
-    picture = page.locator("#dilemma-picture")
-    if picture.is_visible():
-        page.wait_for_function("document.querySelector('#dilemma-picture').naturalWidth > 0")
-    progress = finish_by_mouse(page)
+    expect(page.locator("#dilemma-title")).to_have_text(ATTENTION_TITLE.en)
+    progress = [answer_the_attention_check(page)]
+    expect_picture_shown(page)  # on the first dilemma, after the attention check
+    progress += finish_by_mouse(page)
     assert progress == [f"{n} of 9" for n in range(1, 10)]
     expect(page.locator("#results section.result")).to_have_count(8)
     expect(page.locator("#results .replay")).to_have_count(0)  # none recorded in this database

@@ -73,3 +73,31 @@ def test_production_without_a_secret_refuses_to_start(tmp_path):
                             text=True, timeout=60)
     assert result.returncode == 2
     assert "SECRET_KEY" in result.stderr and "refusing to start" in result.stderr
+
+
+def _development_env(tmp_path, **extra) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("SECRET_KEY", "HOST")}
+    return {**env, "ENVIRONMENT": "development", "DATA_DIR": str(tmp_path), **extra}
+
+
+def test_the_development_secret_refuses_to_listen_beyond_loopback(tmp_path):
+    for args, extra in ((["--host", "0.0.0.0"], {}), ([], {"HOST": "0.0.0.0"}),
+                        (["--host", "::"], {})):
+        result = subprocess.run([BACKEND, "serve", "--port", "1", *args],
+                                env=_development_env(tmp_path, **extra), capture_output=True,
+                                text=True, timeout=60)
+        assert result.returncode == 2, (args, extra, result.stderr)
+        assert "refusing to start" in result.stderr and "SECRET_KEY" in result.stderr
+        assert "beyond loopback" in result.stderr and "Traceback" not in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "dilemma.db").exists(), "refused before migrating"
+
+
+def test_the_development_secret_is_fine_on_loopback():
+    from backend.settings import DEVELOPMENT_SECRET, Settings, is_loopback
+
+    assert all(map(is_loopback, ("127.0.0.1", "127.0.0.2", "::1", "localhost", "[::1]")))
+    assert not any(map(is_loopback, ("0.0.0.0", "::", "10.0.0.5", "survey.example")))
+    assert Settings(environment="development", host="127.0.0.1").secret_key == DEVELOPMENT_SECRET
+    real = Settings(environment="development", host="0.0.0.0", secret_key="s" * 32)
+    assert real.host == "0.0.0.0"

@@ -1,14 +1,29 @@
-"""Schemathesis against the app's own OpenAPI schema: whatever it generates, no 5xx, and every
-4xx carries a message."""
+"""Schemathesis against the app's own OpenAPI schema, with every check it has (no 5xx, every
+status and response body as documented, valid requests accepted, invalid ones refused) and
+every 4xx carrying a message; as a researcher, as a respondent and as nobody."""
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 import schemathesis
+from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
-from schemathesis.checks import not_a_server_error
 
 from backend.app import create_app
+from backend.importer import import_run
+from backend.researchers import add_researcher
+from backend.settings import Settings
+from tests.backend.conftest import LOOPBACK_SESSION_LIMIT
+from tests.backend.helpers import TIER1, start
+
+EMAIL, PASSWORD = "fuzz@example.org", "a long fuzzing password"
+EXAMPLES_PER_OPERATION = 50
+"""Per operation and identity (at most; small schemas have fewer distinct requests): some 1,600
+requests, about 25 s."""
+ENDS_THE_SESSION = {"POST /api/auth/logout", "POST /api/session/withdraw"}
+"""Run last for each identity: after them its cookie opens nothing."""
 
 
 @schemathesis.check
@@ -20,32 +35,56 @@ def four_hundreds_say_why(ctx, response, case) -> None:
 
 
 @pytest.fixture(scope="module")
-def api_schema(pictures, tmp_path_factory):
-    import shutil
-
-    from backend.settings import Settings
-
+def fuzzed(pictures, recorded_runs, tmp_path_factory):
+    """The app with replays imported, its schema, and each identity's cookies."""
     data = tmp_path_factory.mktemp("fuzz") / "data"
     shutil.copytree(pictures, data)
-    app = create_app(Settings(environment="test", secret_key="fuzz-secret-0123456789",
-                              data_dir=data, database_url=f"sqlite:///{data / 'fuzz.db'}"))
-    yield schemathesis.openapi.from_asgi("/openapi.json", app)
+    config = Settings(environment="test", secret_key="fuzz-secret-0123456789", data_dir=data,
+                      database_url=f"sqlite:///{data / 'fuzz.db'}",
+                      session_starts_per_minute=LOOPBACK_SESSION_LIMIT)
+    app = create_app(config)
+    with app.state.sessions() as session:
+        for run in recorded_runs:
+            import_run(session, run, config.replays_dir)
+    add_researcher(config, EMAIL, PASSWORD)
+    researcher = TestClient(app)
+    assert researcher.post("/api/auth/login", json={"email": EMAIL,
+                                                    "password": PASSWORD}).status_code == 200
+    respondent = TestClient(app)
+    start(respondent)
+    assert respondent.post("/api/tier1", json=TIER1).status_code == 200
+    identities = {"researcher": dict(researcher.cookies), "respondent": dict(respondent.cookies),
+                  "nobody": {}}
+    yield schemathesis.openapi.from_asgi("/openapi.json", app), identities
     app.state.engine.dispose()
 
 
-EXAMPLES_PER_OPERATION = 25
+def exercise(operation, cookies: dict, cases: list) -> None:
+    """Up to ``EXAMPLES_PER_OPERATION`` generated requests to ``operation``, each checked."""
+
+    @given(operation.as_strategy())
+    @settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None,
+              suppress_health_check=list(HealthCheck), database=None, derandomize=True)
+    def one(case) -> None:
+        cases.append(case)
+        case.call_and_validate(cookies=cookies, additional_checks=[four_hundreds_say_why])
+
+    one()
 
 
-def test_generated_requests_never_crash_the_server(api_schema):
-    operations = [result.ok() for result in api_schema.get_all_operations()]
+def test_generated_requests_pass_every_check(fuzzed):
+    api_schema, identities = fuzzed
+    operations = sorted((result.ok() for result in api_schema.get_all_operations()),
+                        key=lambda o: o.label in ENDS_THE_SESSION)
     assert len(operations) >= 10
-    for operation in operations:
-
-        @given(operation.as_strategy())
-        @settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None,
-                  suppress_health_check=list(HealthCheck), database=None, derandomize=True)
-        def exercise(case) -> None:
-            response = case.call()
-            case.validate_response(response, checks=[not_a_server_error, four_hundreds_say_why])
-
-        exercise()
+    cases: list = []
+    failures = []
+    for who, cookies in identities.items():
+        for operation in operations:
+            try:
+                exercise(operation, cookies, cases)
+            except (AssertionError, BaseExceptionGroup) as exc:  # every failing operation
+                failures.append(f"== {who} {operation.label}: {str(exc)[:1500]}")
+    print(f"{len(cases)} generated requests")
+    assert not failures, "\n".join(failures)
+    assert len(cases) >= 10 * len(identities)

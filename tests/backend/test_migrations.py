@@ -1,6 +1,6 @@
 """Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
-policies' options both ways, 0007's rename of their experience memory keeping its values;
-settings refuse secrets."""
+policies' options both ways, 0007's rename of their experience memory keeping its values, 0008's
+researcher sessions and resume nonces keeping every answer; settings refuse secrets."""
 
 from datetime import UTC, datetime
 
@@ -19,11 +19,12 @@ from tests.backend.helpers import same_kind_pair, uncovered_wall
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0007"
+    assert upgrade_to_head(engine) == head_revision() == "0008"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
-            "training_windows", "login_attempts", "session_starts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0007", "migrating twice is a no-op"
+            "training_windows", "login_attempts", "session_starts", "researcher_sessions",
+            "login_address_attempts", "alembic_version"} <= tables
+    assert upgrade_to_head(engine) == "0008", "migrating twice is a no-op"
     engine.dispose()
 
 
@@ -153,6 +154,44 @@ def test_0007_renames_the_experience_memory_and_keeps_every_policy(database_url)
     with engine.connect() as connection:
         assert connection.execute(sa.text(
             "SELECT id, name, replay FROM policies ORDER BY id")).all() == before
+    engine.dispose()
+
+
+def columns_of(engine, table: str) -> set[str]:
+    return {c["name"] for c in inspect(engine).get_columns(table)}
+
+
+def test_0008_adds_sessions_and_resume_nonces_and_keeps_every_answer(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    answers = seed_0005(engine)
+    migrate(engine, "0007")
+    migrate(engine, "0008")
+    assert "resume_nonce" in columns_of(engine, "respondents")
+    assert columns_of(engine, "researcher_sessions") == {
+        "id_hash", "researcher_id", "created_at", "last_seen_at", "idle_timeout_s"}
+    assert columns_of(engine, "login_address_attempts") == {"id", "address_hash", "at"}
+    with engine.begin() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+        assert connection.execute(sa.text("SELECT resume_nonce FROM respondents")).all() == [
+            (None,)]
+        connection.execute(sa.text("INSERT INTO researchers (email, password_hash, created_at) "
+                                   "VALUES ('a@b.example', 'x', :now)"), {"now": NOW})
+        connection.execute(sa.text(
+            "INSERT INTO researcher_sessions (id_hash, researcher_id, created_at, last_seen_at, "
+            "idle_timeout_s) SELECT :digest, id, :now, :now, 3600 FROM researchers"),
+            {"digest": "d" * 64, "now": NOW})
+        connection.execute(sa.text("DELETE FROM researchers"))
+        assert connection.execute(sa.text(  # a removed researcher's sessions go with them
+            "SELECT count(*) FROM researcher_sessions")).scalar() == 0
+    migrate(engine, "0007", down=True)
+    assert current_revision(engine) == "0007"
+    assert "resume_nonce" not in columns_of(engine, "respondents")
+    assert not {"researcher_sessions", "login_address_attempts"} & set(
+        inspect(engine).get_table_names())
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+    assert upgrade_to_head(engine) == head_revision()
     engine.dispose()
 
 

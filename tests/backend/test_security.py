@@ -155,30 +155,6 @@ def test_a_token_signed_for_one_purpose_is_no_other(app, client, settings):
     assert client.get("/api/agreement").status_code == 401
 
 
-def test_a_researcher_session_expires_after_twelve_hours(app, settings, monkeypatch):
-    import time
-
-    from itsdangerous import TimestampSigner
-
-    from backend.auth import SESSION_SECONDS, session_cookie
-    from backend.researchers import add_researcher
-
-    add_researcher(settings, "lead@study.example", "correct horse battery")
-    with app.state.sessions() as session:
-        from backend.models import Researcher
-
-        researcher_id = session.scalar(select(Researcher.id))
-    fresh = session_cookie(researcher_id, settings.secret_key)
-    issued = int(time.time()) - SESSION_SECONDS - 60
-    monkeypatch.setattr(TimestampSigner, "get_timestamp", lambda self: issued)
-    stale = session_cookie(researcher_id, settings.secret_key)
-    monkeypatch.undo()
-    for cookie, status in ((fresh, 200), (stale, 401)):
-        client = TestClient(app)
-        client.cookies.set("dl_researcher", cookie)
-        assert client.get("/api/agreement/activity").status_code == status
-
-
 def test_login_attempts_are_stored_as_digests_and_pruned(app, settings, monkeypatch):
     from datetime import timedelta
 

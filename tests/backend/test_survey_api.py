@@ -97,7 +97,7 @@ def test_bad_input_is_refused_with_the_field_named(client):
         ({}, "consent"),
         ({"consent": True, "locale": "fr"}, "locale"),
         ({"consent": True, "participant_id": "x" * 65}, "participant_id"),
-        ({"consent": True, "participant_id": "<script>"}, "participant_id"),
+        ({"consent": True, "participant_id": "a\x00b"}, "participant_id"),
         ({"consent": True, "surprise": 1}, "surprise"),
     ]
     for body, field in cases:
@@ -116,8 +116,9 @@ def test_bad_input_is_refused_with_the_field_named(client):
     assert client.post("/api/tier1", json=TIER1).status_code == 200
     item = client.get("/api/next").json()["item"]
     for body, status, field in [
-        ({"scenario_id": "moon", "option_id": "x", "time_to_answer_ms": 5}, 422, "scenario_id"),
-        ({"scenario_id": item["scenario_id"], "option_id": "fly", "time_to_answer_ms": 5}, 422,
+        # well formed, but not a dilemma (or option) of this survey: 409, as out of turn
+        ({"scenario_id": "moon", "option_id": "x", "time_to_answer_ms": 5}, 409, "scenario_id"),
+        ({"scenario_id": item["scenario_id"], "option_id": "fly", "time_to_answer_ms": 5}, 409,
          "option_id"),
         ({"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
           "time_to_answer_ms": -1}, 422, "time_to_answer_ms"),
@@ -299,3 +300,42 @@ def test_the_vocabulary_is_the_contracts(client):
         assert algorithm["colour"] == hex_colour(algorithm["id"])
     assert data["colours"] == {name: hex_colour(name) for name in PALETTE}
     assert all(len(c) == 7 and c.startswith("#") for c in data["colours"].values())
+
+
+@pytest.mark.parametrize("path, field", [
+    ("/api/replays?scenario=junction%00", "scenario"),
+    ("/api/replays?algo=%00", "algo"),
+    ("/api/replays?option=a%01b", "option"),
+])
+def test_control_characters_in_replay_filters_are_refused_naming_the_field(client, path, field):
+    complete(client)
+    response = client.get(path)
+    assert response.status_code == 422, response.text
+    assert response.json()["detail"].startswith(f"{field}: ")
+
+
+def test_control_characters_in_a_login_are_refused_naming_the_field(client):
+    response = client.post("/api/auth/login", json={"email": "a\x00@example.org",
+                                                    "password": "whatever"})
+    assert response.status_code == 422, response.text
+    assert response.json()["detail"].startswith("email: ")
+
+
+def test_the_openapi_schema_documents_the_real_responses(client):
+    schema = client.get("/openapi.json").json()
+    paths, components = schema["paths"], schema["components"]["schemas"]
+    assert components["SessionStart"]["properties"]["consent"]["const"] is True
+    assert set(components["ValidationErrorOut"]["required"]) == {"detail", "errors"}
+    assert "HTTPValidationError" not in components, "422 is {detail, errors}, not FastAPI's"
+    for path, method, codes in [("/api/next", "get", {"200", "401"}),
+                                ("/api/session", "post", {"200", "201", "409", "422", "429"}),
+                                ("/api/answers", "post", {"200", "201", "401", "409", "422"}),
+                                ("/api/results", "get", {"200", "401", "403"}),
+                                ("/api/replays", "get", {"200", "403", "422"}),
+                                ("/api/replays/{replay_id}", "get", {"200", "403", "404", "422"}),
+                                ("/api/agreement", "get", {"200", "401", "422"}),
+                                ("/api/auth/login", "post", {"200", "401", "422", "429"})]:
+        assert codes <= set(paths[path][method]["responses"]), (path, method)
+    for path, media in [("/api/agreement/export.csv", "text/csv"),
+                        ("/api/agreement/bundle.zip", "application/zip")]:
+        assert media in paths[path]["get"]["responses"]["200"]["content"]
