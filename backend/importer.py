@@ -238,10 +238,30 @@ def load_index(run_dir: Path) -> ReplayIndex:
         raise ImportErrorDetail(_refusal(exc)) from exc
 
 
+def _check_checkpoint(run_dir: Path, index: ReplayIndex) -> None:
+    """The policy is known by its checkpoint's checksum: where the run holds the checkpoint the
+    index names, the checksum must be that file's, so an index cannot pass for another policy
+    and replays recorded before further training are not imported as the new policy's."""
+    name = index.policy.checkpoint
+    checkpoint = run_dir / "checkpoints" / name
+    if Path(name).name != name or not checkpoint.is_file():
+        return
+    checkpoint = _inside(run_dir, f"checkpoints/{name}", "policy.checkpoint")
+    digest = hashlib.sha256()
+    with open(checkpoint, "rb") as handle:
+        while chunk := handle.read(COPY_CHUNK_BYTES):
+            digest.update(chunk)
+    if digest.hexdigest() != index.policy.checkpoint_sha256:
+        raise ImportErrorDetail(
+            f"policy.checkpoint_sha256: not the checksum of {checkpoint}; the replays were "
+            f"recorded from another checkpoint: run `trainer record {run_dir} --all` again")
+
+
 def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSummary:
     """Import one run in one transaction: every row and replay file, or (refused) none."""
     run_dir = Path(run_dir)
     index = load_index(run_dir)
+    _check_checkpoint(run_dir, index)
     catalog = default_catalog()
     replays_base = _replays_folder(run_dir)
     episodes = [_checked_entry(catalog, replays_base, number, entry)

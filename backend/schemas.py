@@ -38,12 +38,14 @@ class ValidationErrorOut(BaseModel):
 
 
 def refusals(*codes: int) -> dict[int | str, dict]:
-    """The OpenAPI ``responses`` of a route that refuses with these codes (and 422)."""
+    """The OpenAPI ``responses`` of a route that refuses with these codes (and 400, 422)."""
     meanings = {401: "no session, or it expired", 403: "not allowed yet, or not to you",
                 404: "no such item", 409: "conflicts with what is stored",
                 429: "too many requests; try again later"}
     documented: dict[int | str, dict] = {
         code: {"model": ErrorOut, "description": meanings[code]} for code in codes}
+    documented[400] = {"model": ErrorOut, "description": "the body could not be read (not "
+                                                         "UTF-8 JSON)"}
     documented[422] = {"model": ValidationErrorOut, "description": "a field is invalid"}
     return documented
 

@@ -21,6 +21,16 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def port_is_free(port: int) -> bool:
+    with socket.socket() as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
 class LiveServer:
     def __init__(self, env: dict[str, str], workers: int = 1) -> None:
         self.port = free_port()
@@ -52,6 +62,22 @@ class LiveServer:
         if self.process and self.process.poll() is None:
             os.killpg(self.process.pid, signal.SIGKILL)
             self.process.wait()
+
+    def kill_master(self, port_free_within_s: float = 10.0) -> bool:
+        """SIGKILL the master process only (its workers must die with it); True once the port
+        is free again within ``port_free_within_s``."""
+        os.kill(self.process.pid, signal.SIGKILL)
+        self.process.wait()
+        deadline = time.monotonic() + port_free_within_s
+        while not port_is_free(self.port) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        return port_is_free(self.port)
+
+    def restarted(self, workers: int | None = None) -> LiveServer:
+        """A new server on this one's port (not started)."""
+        server = LiveServer(self.env, workers=self.workers if workers is None else workers)
+        server.port, server.url = self.port, self.url
+        return server
 
     def stop(self, sig: int = signal.SIGTERM) -> None:
         if self.process and self.process.poll() is None:

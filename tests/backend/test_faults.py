@@ -1,6 +1,7 @@
-"""Faults under load, on PostgreSQL: the server SIGKILLed and restarted, the database's
-connections terminated. Every answer a client saw acknowledged is stored exactly once; clients
-that saw errors resubmit and still end up with one copy. Bounded to loopback, a few seconds."""
+"""Faults under load, on PostgreSQL: the server SIGKILLed and restarted, its master alone
+SIGKILLed (the workers die with it) and restarted, the database's connections terminated. Every
+answer a client saw acknowledged is stored exactly once; clients that saw errors resubmit and
+still end up with one copy. Bounded to loopback, a few seconds."""
 
 from __future__ import annotations
 
@@ -104,10 +105,11 @@ def test_no_acknowledged_answer_is_lost_or_duplicated(settings, capsys):
         # Faults strike at points of progress, not of time: a fast machine must not finish the
         # load before them.
         wait_for_answers(tally, total * 0.15, deadline)
-        server.kill()  # SIGKILL mid-load
-        restarted = LiveServer(server_env(settings), workers=2)
-        restarted.port, restarted.url = server.port, server.url
-        server = restarted.start()
+        server.kill()  # SIGKILL mid-load, master and workers
+        server = server.restarted().start()
+        wait_for_answers(tally, total * 0.3, deadline)
+        assert server.kill_master(), "the workers outlived their master"  # SIGKILL the master
+        server = server.restarted().start()
         wait_for_answers(tally, total * 0.45, deadline)
         terminated = terminate_app_connections()  # the database drops every connection
         wait_for_answers(tally, total * 0.7, deadline)

@@ -22,6 +22,8 @@ EMAIL, PASSWORD = "fuzz@example.org", "a long fuzzing password"
 EXAMPLES_PER_OPERATION = 50
 """Per operation and identity (at most; small schemas have fewer distinct requests): some 1,600
 requests, about 25 s."""
+STATEFUL_EXAMPLES = 25
+"""Sequences of linked calls per identity (each a few steps long)."""
 ENDS_THE_SESSION = {"POST /api/auth/logout", "POST /api/session/withdraw"}
 """Run last for each identity: after them its cookie opens nothing."""
 
@@ -88,3 +90,28 @@ def test_generated_requests_pass_every_check(fuzzed):
     print(f"{len(cases)} generated requests")
     assert not failures, "\n".join(failures)
     assert len(cases) >= 10 * len(identities)
+
+
+def test_linked_requests_pass_every_check(fuzzed):
+    """Stateful: sequences that feed one response's ids into the next request (the links
+    schemathesis infers from the schema, e.g. a replay listed by /api/replays fetched by its id),
+    every response checked, as each identity."""
+    api_schema, identities = fuzzed
+    machine = api_schema.as_state_machine()
+    links = [name for name in dir(machine) if "__GET_api_replays_replay_id_" in name]
+    assert links, "the schema links the replay list to the replay"
+    for cookies in identities.values():
+
+        class Linked(machine):  # type: ignore[misc, valid-type]
+            identity = cookies
+
+            def get_call_kwargs(self, case):
+                return {"cookies": self.identity}
+
+            def validate_response(self, response, case, additional_checks=(), **kwargs):
+                case.validate_response(response,
+                                       additional_checks=[four_hundreds_say_why])
+
+        Linked.run(settings=settings(max_examples=STATEFUL_EXAMPLES, deadline=None,
+                                     stateful_step_count=6, database=None,
+                                     suppress_health_check=list(HealthCheck)))

@@ -149,3 +149,15 @@ def test_malformed_indexes_are_refused_naming_the_field(app, recorded_runs, tmp_
     path.write_text(path.read_text().replace('"DEEP"', "[" * DEEP + "]" * DEEP))
     refused(app, run, message)
     assert row_counts(app) == (0, 0, 0, 0)
+
+
+def test_an_index_whose_checksum_is_not_its_checkpoints_is_refused(app, recorded_runs,
+                                                                   tmp_path):
+    run = copy_run(recorded_runs[0], tmp_path, "trained-further")
+    with open(run / "checkpoints" / "latest.pt", "ab") as checkpoint:
+        checkpoint.write(b"\0")  # the checkpoint changed after the replays were recorded
+    refused(app, run, "not the checksum of .*record .* again")
+    assert row_counts(app) == (0, 0, 0, 0) and stored_files(app) == []
+    with app.state.sessions() as session:
+        import_run(session, recorded_runs[0], app.state.settings.replays_dir)
+    assert row_counts(app)[0] == 1, "the untouched run imports: its checksum is its checkpoint's"

@@ -7,9 +7,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import subprocess
-import time
 from argparse import Namespace
 
 import httpx
@@ -136,27 +134,11 @@ def test_researcher_responses_are_never_stored(app, client, settings):
     assert "cache-control" not in client.get("/api/catalog").headers
 
 
-def port_is_free(port: int) -> bool:
-    with socket.socket() as sock:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-        return True
-
-
 def test_workers_die_with_their_killed_master_and_a_restart_binds_the_port(settings):
     first = LiveServer(server_env(settings), workers=2).start()
-    second = LiveServer(server_env(settings))
-    second.port, second.url = first.port, first.url
+    second = first.restarted(workers=1)
     try:
-        os.kill(first.process.pid, signal.SIGKILL)  # the master only, not its process group
-        first.process.wait()
-        deadline = time.monotonic() + 10
-        while not port_is_free(first.port) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert port_is_free(first.port), "an orphaned worker still holds the port"
+        assert first.kill_master(), "an orphaned worker still holds the port"
         second.start()
         assert httpx.get(second.url + "/healthz").status_code == 200
     finally:
