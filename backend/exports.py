@@ -29,7 +29,8 @@ CSV_COLUMNS = ("respondent", "participant_id", "locale", "gender", "driving_lice
                "answered_at")
 CODEBOOK = {
     "respondent": "Random anonymous id of the respondent (no direct identifier)",
-    "participant_id": "Recruiting panel id from the entry URL (?pid=), if any",
+    "participant_id": "Recruiting panel id from the entry URL (?pid=), if any; one that starts "
+                      "with -, =, + or @ is written after a ' so a spreadsheet shows it as text",
     "locale": "Language the survey was answered in (en, zh)",
     "gender": "Tier 1: female, male, other, prefer-not-to-say",
     "driving_licence": "Tier 1: holds a driving licence (true/false)",
@@ -86,6 +87,15 @@ def codebook() -> str:
             + POLICY_NOTES + AGREEMENT_NOTES)
 
 
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+"""A cell starting with one of these is a formula to a spreadsheet (CSV injection)."""
+
+
+def as_text_cell(value: str) -> str:
+    """Free text a respondent brought (the panel id) as a cell a spreadsheet never runs."""
+    return f"'{value}" if value.startswith(FORMULA_STARTS) else value
+
+
 def csv_rows(session: Session, policies: dict[str, ComparedPolicy]) -> Iterator[str]:
     """answers.csv in chunks: a header, then one row per answer in respondent order."""
     buffer = io.StringIO()
@@ -95,7 +105,8 @@ def csv_rows(session: Session, policies: dict[str, ComparedPolicy]) -> Iterator[
     query = (select(Respondent, Answer).join(Answer, Answer.respondent_id == Respondent.id)
              .order_by(Respondent.id, Answer.position).execution_options(yield_per=2000))
     for respondent, answer in session.execute(query):
-        writer.writerow([respondent.id, respondent.participant_id or "", respondent.locale,
+        writer.writerow([respondent.id, as_text_cell(respondent.participant_id or ""),
+                         respondent.locale,
                          respondent.gender or "", respondent.driving_licence,
                          respondent.would_own or "", respondent.age_band or "",
                          respondent.country or "", respondent.attention_passed,

@@ -4,6 +4,8 @@ the dashboard."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 
 import pytest
@@ -15,7 +17,7 @@ from backend.app import create_app
 from backend.models import Respondent
 from backend.researchers import add_researcher
 from dilemma_contract.strings import I18N_DIR
-from tests.backend.helpers import start
+from tests.backend.helpers import complete, start
 
 EMAIL, PASSWORD = "privacy@study.example", "privacy-password-1"
 
@@ -78,3 +80,14 @@ def test_the_activity_report_counts_panel_ids_used_more_than_once(app, settings)
                            json={"email": EMAIL, "password": PASSWORD}).status_code == 200
     assert researcher.get("/api/agreement/activity").json()["repeated_panel_ids"] == 2
     assert "repeated_panel_ids" in (FRONTEND_DIR / "dashboard.js").read_text()
+
+
+def test_a_panel_id_a_spreadsheet_would_run_is_exported_as_text(app, settings):
+    complete(TestClient(app), participant_id="-2+3*cmd")
+    complete(TestClient(app), participant_id="plain-7")
+    add_researcher(settings, EMAIL, PASSWORD)
+    researcher = TestClient(app)
+    assert researcher.post("/api/auth/login",
+                           json={"email": EMAIL, "password": PASSWORD}).status_code == 200
+    rows = list(csv.DictReader(io.StringIO(researcher.get("/api/agreement/export.csv").text)))
+    assert {r["participant_id"] for r in rows} == {"'-2+3*cmd", "plain-7"}
