@@ -8,7 +8,7 @@ import { format, locale, t } from "/static/i18n.js";
 import { startPage } from "/static/shell.js";
 
 const params = new URLSearchParams(location.search);
-const SECTIONS = ["consent", "tier1", "dilemma", "watch", "done"];
+const SECTIONS = ["consent", "tier1", "dilemma", "watch", "done", "withdrawn"];
 let shownAt = 0;
 
 const $ = (id) => document.getElementById(id);
@@ -242,8 +242,8 @@ $("dilemma-form").addEventListener("submit", handled(async (event) => {
 $("withdraw-button").addEventListener("click", handled(async () => {
   if (!confirm(t("withdraw.confirm"))) return;
   await post("/api/session/withdraw");
-  $("withdraw").hidden = true;
-  $("status").textContent = t("withdraw.done");
+  $("results").replaceChildren();  // nothing of the withdrawn answers stays on the page
+  show("withdrawn");
 }));
 
 handled(async () => {
