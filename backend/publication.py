@@ -77,10 +77,13 @@ def import_publication(directory: Path, data_dir: Path) -> PublicationSummary:
 
 @lru_cache(maxsize=4)
 def _read(path: Path, mtime_ns: int) -> Publication | None:
+    """The publication at ``path`` as of ``mtime_ns`` if it is for this catalog (read and
+    checked once per version of the file: the survey asks on every request)."""
     try:
-        return read_publication(path.parent)
+        publication = read_publication(path.parent)
     except (OSError, ValueError, ValidationError):
         return None
+    return publication if publication.catalog == catalog_digest() else None
 
 
 def current_publication(data_dir: Path) -> Publication | None:
@@ -90,8 +93,7 @@ def current_publication(data_dir: Path) -> Publication | None:
         mtime = path.stat().st_mtime_ns
     except FileNotFoundError:
         return None
-    publication = _read(path, mtime)
-    return publication if publication and publication.catalog == catalog_digest() else None
+    return _read(path, mtime)
 
 
 def reference_decisions(data_dir: Path) -> dict[str, dict[str, str]]:

@@ -219,8 +219,16 @@ def get_scenario(scenario_id: str) -> Scenario:
 
 
 def catalog_digest(catalog: dict[str, Scenario] | None = None) -> str:
-    """A fingerprint of the catalog's content: what the trainer published for one catalog is
-    not read against another."""
-    scenarios = (catalog or default_catalog()).values()
-    text = json.dumps([s.model_dump(mode="json") for s in scenarios], sort_keys=True)
+    """A fingerprint of the catalog's content (default: the shipped one, computed once per
+    process): what the trainer published for one catalog is not read against another."""
+    return _digest(catalog) if catalog is not None else _shipped_catalog_digest()
+
+
+@cache
+def _shipped_catalog_digest() -> str:
+    return _digest(default_catalog())
+
+
+def _digest(catalog: dict[str, Scenario]) -> str:
+    text = json.dumps([s.model_dump(mode="json") for s in catalog.values()], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
