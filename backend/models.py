@@ -65,6 +65,8 @@ class Answer(Base):
     outcome: Mapped[str] = mapped_column(String(16))
     position: Mapped[int] = mapped_column(Integer)
     time_to_answer_ms: Mapped[int] = mapped_column(Integer)
+    locale: Mapped[str | None] = mapped_column(String(8))
+    """The survey's language when this answer was given (NULL: stored before it was kept)."""
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
     respondent: Mapped[Respondent] = relationship(back_populates="answers")
@@ -149,6 +151,8 @@ class Replay(_Episode, Base):
     duration_s: Mapped[float] = mapped_column(Float)
     file: Mapped[str] = mapped_column(String(255))
     sha256: Mapped[str] = mapped_column(String(64))
+    variants: Mapped[dict[str, str] | None] = mapped_column(JSON)
+    """``<audience>-<language>`` -> file; empty or NULL: ``file`` serves every audience."""
 
     policy: Mapped[Policy] = relationship()
 

@@ -168,6 +168,8 @@ class ResultsOut(BaseModel):
 class AlgorithmOut(BaseModel):
     id: str = Field(description="The algorithm's name in policies and replays (`algo`)")
     label: dict[str, str] = Field(description="Its display name in every language")
+    plain: dict[str, str] = Field(description="What respondents read for it, in plain words "
+                                              "(researchers' names stay on the dashboard)")
     colour: str = Field(description="CSS `#rrggbb`, the same in every plot and replay")
 
 

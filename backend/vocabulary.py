@@ -25,6 +25,12 @@ def algorithm_label(algo: str, language: str) -> str:
     return strings(language).get(f"algorithm.{algo}", algo)
 
 
+def algorithm_plain_name(algo: str, language: str) -> str:
+    """What a respondent reads for an algorithm ("The car trained with the fairness rule"):
+    jargon such as "Rawlsian DQN" stays on the researchers' pages."""
+    return strings(language).get(f"algorithm.{algo}.plain", algorithm_label(algo, language))
+
+
 @cache
 def vocabulary() -> VocabularyOut:
     return VocabularyOut(
@@ -32,5 +38,7 @@ def vocabulary() -> VocabularyOut:
         categories=CategoriesOut(unlisted=UNLISTED, none=NO_COLLISION),
         algorithms=[AlgorithmOut(id=algo, label={lang: algorithm_label(algo, lang)
                                                  for lang in LANGUAGES},
+                                 plain={lang: algorithm_plain_name(algo, lang)
+                                        for lang in LANGUAGES},
                                  colour=hex_colour(algo)) for algo in ALGORITHMS],
         colours={name: hex_colour(name) for name in PALETTE})

@@ -5,6 +5,8 @@
 
 import { ApiError, get, post } from "/static/api.js";
 import { format, locale, t } from "/static/i18n.js";
+import { renderLegend } from "/static/legend.js";
+import { createPlayer, stopPlayers } from "/static/player.js";
 import { startPage } from "/static/shell.js";
 
 const params = new URLSearchParams(location.search);
@@ -70,6 +72,7 @@ async function nextDilemma(known) {
   const picture = $("dilemma-picture");
   picture.hidden = !item.picture_url;
   if (item.picture_url) { picture.src = item.picture_url; picture.alt = item.description; }
+  await renderLegend($("dilemma-legend"), item.picture_url ? item.scenario_id : null);
   const options = $("options");
   options.replaceChildren();
   item.options.forEach((option, index) => {
@@ -93,19 +96,10 @@ function watch(replays, next) {
   for (const replay of replays) {
     const line = document.createElement("p");
     line.textContent = replay.summary;
-    list.append(line, player(replay));
+    list.append(line, createPlayer(replay));
   }
-  $("watch-next").onclick = handled(() => nextDilemma(next));
+  $("watch-next").onclick = handled(() => { stopPlayers(list); return nextDilemma(next); });
   show("watch");
-}
-
-function player(replay) {
-  const frame = document.createElement("iframe");
-  frame.className = "player";
-  frame.title = replay.summary;
-  frame.loading = "lazy";
-  frame.src = replay.viewer_url;
-  return frame;
 }
 
 // Played on request: a page of every dilemma's replays would otherwise start a 3D player each.
@@ -120,7 +114,7 @@ function replayItem(replay) {
   button.className = "watch";
   button.textContent = t("done.watch");
   button.setAttribute("aria-label", `${t("done.watch")}: ${replay.summary}`);
-  button.onclick = () => button.replaceWith(player(replay));
+  button.onclick = () => button.replaceWith(createPlayer(replay));
   item.append(line, button);
   return item;
 }

@@ -34,6 +34,13 @@ export function algorithmLabel(vocab, id) {
   return localised(algorithm && algorithm.label) ?? t(`algorithm.${id}`, id);
 }
 
+/** What a respondent reads for algorithm `id`, in plain words ("The car trained with the
+ * fairness rule"); researchers' pages use algorithmLabel. */
+export function algorithmPlainName(vocab, id) {
+  const algorithm = vocab.algorithms.find((a) => a.id === id);
+  return localised(algorithm && algorithm.plain) ?? t(`algorithm.${id}.plain`, algorithmLabel(vocab, id));
+}
+
 /** The colour a policy of algorithm `id` (null: a reference policy) is drawn in. */
 export function algorithmColour(vocab, id) {
   const algorithm = vocab.algorithms.find((a) => a.id === id);

@@ -1,6 +1,7 @@
 """Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
 policies' options both ways, 0007's rename of their experience memory keeping its values, 0008's
-researcher sessions and resume nonces keeping every answer; settings refuse secrets."""
+researcher sessions and resume nonces keeping every answer, 0009's answer language and replay
+variants; settings refuse secrets."""
 
 from datetime import UTC, datetime
 
@@ -19,12 +20,12 @@ from tests.backend.helpers import same_kind_pair, uncovered_wall
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0008"
+    assert upgrade_to_head(engine) == head_revision() == "0009"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
             "training_windows", "login_attempts", "session_starts", "researcher_sessions",
             "login_address_attempts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0008", "migrating twice is a no-op"
+    assert upgrade_to_head(engine) == "0009", "migrating twice is a no-op"
     engine.dispose()
 
 
@@ -192,6 +193,24 @@ def test_0008_adds_sessions_and_resume_nonces_and_keeps_every_answer(database_ur
     with engine.connect() as connection:
         assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
     assert upgrade_to_head(engine) == head_revision()
+    engine.dispose()
+
+
+def test_0009_adds_answer_language_and_replay_variants_keeping_every_answer(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    answers = seed_0005(engine)
+    migrate(engine, "0009")
+    assert "locale" in columns_of(engine, "answers")
+    assert "variants" in columns_of(engine, "replays")
+    with engine.connect() as connection:
+        assert connection.execute(sa.text("SELECT locale FROM answers")).all() == [
+            (None,)] * len(answers), "answers stored before 0009 have no recorded language"
+    migrate(engine, "0008", down=True)
+    assert "locale" not in columns_of(engine, "answers")
+    assert "variants" not in columns_of(engine, "replays")
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
     engine.dispose()
 
 
