@@ -14,7 +14,7 @@ RUN_DIR ?= runs/quickstart
 
 CHROMIUM := /usr/bin/chromium
 
-.PHONY: run train test bench clean
+.PHONY: run train test bench screenshots clean
 
 $(RUN_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -59,8 +59,17 @@ test: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 	$(BIN)/python -m pytest --ignore=tests/backend
 	SERVICE_ONLY=1 DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) $(SERVICE_BIN)/python -m pytest tests/backend
 
+# What a reviewer looks at: a scene, a replay at impact and the results page, desktop and phone,
+# en and zh, written to screenshots/ (index.md lists them).
+screenshots: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
+	rm -rf screenshots $(FIXTURES)
+	$(BIN)/python -m tests.backend.trained_fixtures $(FIXTURES)
+	SERVICE_ONLY=1 DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) SCREENSHOTS_DIR=$(CURDIR)/screenshots \
+	  $(SERVICE_BIN)/python -m pytest -q tests/backend/screenshots.py
+
+# Every bench, ours against its reference in one run; the results file the README links.
 bench: $(TEST_STAMP)
-	for b in tests/bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	$(BIN)/python tests/bench/run_all.py --out docs/bench-results.md
 
 clean:
-	rm -rf $(VENV) $(SERVICE_VENV) runs .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(SERVICE_VENV) runs screenshots .pytest_cache .ruff_cache

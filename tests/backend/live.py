@@ -38,11 +38,14 @@ class LiveServer:
         self.workers = workers
         self.process: subprocess.Popen | None = None
         self.url = f"http://127.0.0.1:{self.port}"
+        self.command: list[str] | None = None
+        """What runs instead of ``backend serve`` (a bench's reference server), if set."""
 
     def start(self, timeout: float = 60.0) -> LiveServer:
+        command = self.command or [BACKEND, "serve", "--port", str(self.port), "--workers",
+                                   str(self.workers)]
         self.process = subprocess.Popen(
-            [BACKEND, "serve", "--port", str(self.port), "--workers", str(self.workers)],
-            env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            command, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
             start_new_session=True)
         deadline = time.time() + timeout
         while time.time() < deadline:

@@ -1,11 +1,21 @@
-"""Concurrent simulated respondents against a running server over loopback, on SQLite and on
-PostgreSQL: answers/s, p50/p99 latency of answer submissions, p99 of a new respondent's first
-request (consent), and lost/duplicated answers counted in the database afterwards. Every
-respondent answers without pause, so the server is always saturated. Bounded in count
-(respondents x surveys) and time.
+"""The survey's answers against a bare insert, over loopback, on PostgreSQL (and SQLite with
+``--databases``), 2 workers each.
 
-    .venv/bin/python tests/bench/survey_load.py [--respondents 50] [--surveys 4] [--workers 1,4]
-        [--loops auto,asyncio]
+- **saturated**: ``--clients`` keep-alive clients without pause for ``--seconds``; the survey
+  (consent, tier 1, every answer) and the bare endpoint (tests/bench/bare_insert.py: one INSERT
+  per request) alternate ``--pairs`` times; answers/s, latency percentiles and the ratio to the
+  bare insert pair by pair, median quoted. Under saturation latency is concurrency / throughput
+  (Little's law), so the tail is measured open loop:
+- **open**: answers arrive as a Poisson process at each ``--rates`` (answers/s offered). Each
+  arrival is an answer of a respondent waiting for their next dilemma, or a new respondent when
+  none is waiting; its latency counts from when it was due (so a server that falls behind is
+  charged for the queue it builds, no coordinated omission). A new respondent's first request
+  (consent) is timed the same way.
+
+Lost and duplicated answers are counted in the database afterwards (acknowledged vs stored).
+
+    .venv/bin/python tests/bench/survey_load.py [--mode both] [--pairs 3] [--seconds 10]
+        [--clients 50] [--rates 100,500,1000] [--databases postgresql]
 """
 
 from __future__ import annotations
@@ -15,11 +25,13 @@ import asyncio
 import json
 import math
 import os
-import resource
+import random
 import secrets
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,18 +40,26 @@ from sqlalchemy import create_engine, text
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from tests.backend.live import LiveServer
+from tests.bench.interleaved import interleaved
 
 POSTGRES_DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
+POSTGRES_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
-TIME_LIMIT_S = 120.0
+WORKERS = 2
+SATURATED_FLOOR = 0.8
+"""#15: the survey's answers/s at least 0.8x the bare insert's, in the same run."""
+OPEN_LOOP_FLOORS_MS = {500: 25.0, 1000: 100.0}
+"""#15: answer p99 under these at these offered rates (answers/s)."""
+FIRST_REQUEST_FLOOR_MS = (500, 100.0)
+"""#15: a new respondent's first request p99 under 100 ms at 500 answers/s offered."""
 
 
 class Connection:
     """A minimal keep-alive HTTP/1.1 client on asyncio streams: the load generator must cost
     far less CPU than the server it measures (httpx used ~80% of a core at this load)."""
 
-    def __init__(self, host: str, port: int) -> None:
-        self.host, self.port = host, port
+    def __init__(self, port: int) -> None:
+        self.port = port
         self.reader: asyncio.StreamReader | None = None
         self.writer: asyncio.StreamWriter | None = None
         self.cookie = ""
@@ -47,15 +67,14 @@ class Connection:
     async def request(self, method: str, path: str, body: dict | None = None
                       ) -> tuple[int, dict]:
         if self.writer is None:
-            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+            self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
         payload = json.dumps(body).encode() if body is not None else b""
-        head = (f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\n"
+        head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                 f"Content-Length: {len(payload)}\r\nContent-Type: application/json\r\n")
         if self.cookie:
             head += f"Cookie: {self.cookie}\r\n"
         self.writer.write(head.encode() + b"\r\n" + payload)
-        status_line = await self.reader.readline()
-        status = int(status_line.split()[1])
+        status = int((await self.reader.readline()).split()[1])
         length = 0
         while (line := await self.reader.readline()) not in (b"\r\n", b""):
             name, _, value = line.decode().partition(":")
@@ -76,116 +95,272 @@ class Connection:
 class Observed:
     answer_latencies: list[float] = field(default_factory=list)
     start_latencies: list[float] = field(default_factory=list)
-    acked: list[tuple] = field(default_factory=list)
+    acked: list[tuple[str, str]] = field(default_factory=list)
+    elapsed: float = 0.0
+
+    @property
+    def rate(self) -> float:
+        return len(self.acked) / self.elapsed
 
 
-async def respondent(host: str, port: int, surveys: int, seen: Observed, deadline: float
-                     ) -> None:
-    for _ in range(surveys):
-        if time.perf_counter() > deadline:
-            return
-        client = Connection(host, port)
-        try:
-            started = time.perf_counter()
-            await client.request("POST", "/api/session", {"consent": True})
-            seen.start_latencies.append(time.perf_counter() - started)
-            rid = client.cookie.split("=", 1)[1].split(".")[0]
-            await client.request("POST", "/api/tier1", TIER1)
-            _, data = await client.request("GET", "/api/next")
-            while not data["done"]:
-                item = data["item"]
-                body = {"scenario_id": item["scenario_id"],
-                        "option_id": item["options"][0]["id"], "time_to_answer_ms": 1000}
-                started = time.perf_counter()
-                status, reply = await client.request("POST", "/api/answers", body)
-                seen.answer_latencies.append(time.perf_counter() - started)
-                if status in (200, 201):
-                    seen.acked.append((rid, item["scenario_id"]))
-                    data = reply["next"]
-                else:
-                    _, data = await client.request("GET", "/api/next")
-        finally:
-            client.close()
-
-
-async def drive(port: int, respondents: int, surveys: int) -> tuple[Observed, float]:
-    seen = Observed()
-    started = time.perf_counter()
-    deadline = started + TIME_LIMIT_S
-    await asyncio.gather(*(respondent("127.0.0.1", port, surveys, seen, deadline)
-                           for _ in range(respondents)))
-    return seen, time.perf_counter() - started
-
-
-def percentile(values: list[float], fraction: float) -> float:
-    """In milliseconds; the nearest-rank method."""
+def percentile_ms(values: list[float], fraction: float) -> float:
+    """The nearest-rank percentile, in milliseconds."""
+    if not values:
+        return math.nan
     ordered = sorted(values)
     return ordered[max(0, math.ceil(len(ordered) * fraction) - 1)] * 1000
 
 
-def measure(name: str, url: str, data_dir: Path, args, workers: int, loop: str) -> float:
-    """Prints one configuration's figures; returns its answers/s."""
-    env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
-           "DATABASE_URL": url, "SESSION_STARTS_PER_MINUTE": "1000000",  # one loopback address
-           "EVENT_LOOP": loop}
-    server = LiveServer(env, workers=workers).start()
-    cpu_before = resource.getrusage(resource.RUSAGE_SELF)
+class Respondent:
+    """One simulated respondent on its own keep-alive connection."""
+
+    def __init__(self, port: int) -> None:
+        self.client = Connection(port)
+        self.id = ""
+        self.item: dict | None = None
+
+    async def start(self) -> None:
+        await self.client.request("POST", "/api/session", {"consent": True})
+        self.id = self.client.cookie.split("=", 1)[1].split(".")[0]
+        await self.client.request("POST", "/api/tier1", TIER1)
+        _, data = await self.client.request("GET", "/api/next")
+        self.item = None if data["done"] else data["item"]
+
+    async def answer(self, seen: Observed) -> None:
+        item = self.item
+        status, reply = await self.client.request("POST", "/api/answers", {
+            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+            "time_to_answer_ms": 1000})
+        if status in (200, 201):
+            seen.acked.append((self.id, item["scenario_id"]))
+            data = reply["next"]
+        else:
+            _, data = await self.client.request("GET", "/api/next")
+        self.item = None if data.get("done") else data["item"]
+
+
+# -- saturated ---------------------------------------------------------------------------------
+
+async def survey_saturated(port: int, clients: int, seconds: float) -> Observed:
+    seen = Observed()
+    deadline = time.perf_counter() + seconds
+
+    async def one_client() -> None:
+        while time.perf_counter() < deadline:
+            respondent = Respondent(port)
+            try:
+                started = time.perf_counter()
+                await respondent.start()
+                seen.start_latencies.append(time.perf_counter() - started)
+                while respondent.item is not None and time.perf_counter() < deadline:
+                    started = time.perf_counter()
+                    await respondent.answer(seen)
+                    seen.answer_latencies.append(time.perf_counter() - started)
+            finally:
+                respondent.client.close()
+
+    started = time.perf_counter()
+    await asyncio.gather(*(one_client() for _ in range(clients)))
+    seen.elapsed = time.perf_counter() - started
+    return seen
+
+
+async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
+    seen = Observed()
+    deadline = time.perf_counter() + seconds
+
+    async def one_client() -> None:
+        client, rid, n = Connection(port), secrets.token_hex(16), 0
+        try:
+            while time.perf_counter() < deadline:
+                started = time.perf_counter()
+                status, _ = await client.request("POST", "/bare/answers", {
+                    "respondent_id": rid, "scenario_id": f"s{n}", "option_id": "straight",
+                    "time_to_answer_ms": 1000})
+                seen.answer_latencies.append(time.perf_counter() - started)
+                if status == 201:
+                    seen.acked.append((rid, f"s{n}"))
+                n += 1
+        finally:
+            client.close()
+
+    started = time.perf_counter()
+    await asyncio.gather(*(one_client() for _ in range(clients)))
+    seen.elapsed = time.perf_counter() - started
+    return seen
+
+
+# -- open loop ---------------------------------------------------------------------------------
+
+async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) -> Observed:
+    """Poisson arrivals of answers at ``rate``/s; each goes to a waiting respondent, else to a
+    new one (whose consent is its first request)."""
+    seen = Observed()
+    rng = random.Random(seed)
+    waiting: list[Respondent] = []
+    tasks: set[asyncio.Task] = set()
+    every: list[Respondent] = []
+
+    async def arrival(due: float) -> None:
+        if waiting:
+            respondent = waiting.pop()
+        else:
+            respondent = Respondent(port)
+            every.append(respondent)
+            await respondent.start()
+            seen.start_latencies.append(time.perf_counter() - due)
+            if respondent.item is None:
+                return
+        await respondent.answer(seen)
+        seen.answer_latencies.append(time.perf_counter() - due)
+        if respondent.item is not None:
+            waiting.append(respondent)
+
+    started = time.perf_counter()
+    due = started
+    while due < started + seconds:
+        due += rng.expovariate(rate)
+        delay = due - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        task = asyncio.create_task(arrival(due))
+        tasks.add(task)
+        task.add_done_callback(tasks.discard)
+    await asyncio.gather(*tasks)
+    seen.elapsed = time.perf_counter() - started
+    for respondent in every:
+        respondent.client.close()
+    return seen
+
+
+# -- servers and databases ---------------------------------------------------------------------
+
+@contextmanager
+def database(kind: str) -> Iterator[str]:
+    """An empty database of ``kind``: a fresh PostgreSQL schema, or a SQLite file."""
+    if kind == "sqlite":
+        with tempfile.TemporaryDirectory() as tmp:
+            yield f"sqlite:///{Path(tmp) / 'load.db'}"
+        return
+    schema = "bench_" + secrets.token_hex(4)
+    with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
+        conn.execute(f'CREATE SCHEMA "{schema}"')
     try:
-        seen, elapsed = asyncio.run(drive(server.port, args.respondents, args.surveys))
+        yield f"{POSTGRES_URL}?options=-csearch_path%3D{schema}"
+    finally:
+        with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
+            conn.execute(f'DROP SCHEMA "{schema}" CASCADE')
+
+
+@contextmanager
+def survey_server(url: str, data_dir: Path) -> Iterator[LiveServer]:
+    env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
+           "DATABASE_URL": url, "SESSION_STARTS_PER_MINUTE": "100000000"}  # one loopback address
+    server = LiveServer(env, workers=WORKERS).start()
+    try:
+        yield server
     finally:
         server.stop()
-    cpu_after = resource.getrusage(resource.RUSAGE_SELF)
-    client_cpu = (cpu_after.ru_utime - cpu_before.ru_utime + cpu_after.ru_stime
-                  - cpu_before.ru_stime)
+
+
+@contextmanager
+def bare_server(url: str) -> Iterator[LiveServer]:
+    server = LiveServer({"DATABASE_URL": url}, workers=WORKERS)
+    server.command = [sys.executable, "-m", "uvicorn", "tests.bench.bare_insert:app",
+                      "--port", str(server.port), "--workers", str(WORKERS), "--no-access-log",
+                      "--log-level", "warning"]
+    server.start()
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+def lost_and_duplicated(url: str, table: str, seen: Observed) -> tuple[int, int]:
     engine = create_engine(url)
     with engine.connect() as connection:
-        stored = connection.execute(text("SELECT respondent_id, scenario_id FROM answers")).all()
+        stored = connection.execute(text(f"SELECT respondent_id, scenario_id FROM {table}")).all()
     engine.dispose()
-    stored_set = {tuple(r) for r in stored}
-    lost = len(set(seen.acked) - stored_set)
-    duplicated = len(stored) - len(stored_set)
-    rate = len(seen.acked) / elapsed
-    print(f"{name:10s} {args.respondents} respondents x {args.surveys} surveys, {workers} "
-          f"worker(s), loop {loop}: {rate:6.1f} answers/s, answer p50 "
-          f"{percentile(seen.answer_latencies, 0.5):5.1f} ms, p99 "
-          f"{percentile(seen.answer_latencies, 0.99):5.1f} ms; first request p99 "
-          f"{percentile(seen.start_latencies, 0.99):5.1f} ms; acknowledged {len(seen.acked)}, "
-          f"stored {len(stored)}, lost {lost}, duplicated {duplicated}; the load generator "
-          f"used {client_cpu / elapsed:.0%} of a core", flush=True)
-    return rate
+    unique = {tuple(r) for r in stored}
+    return len(set(seen.acked) - unique), len(stored) - len(unique)
+
+
+def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
+             table: str, lines: list[str]) -> float:
+    """One fresh database and server, one load; a line of figures; its answers/s."""
+    with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
+        with server_for(url, Path(tmp)) as server:
+            seen = run(server.port)
+        lost, duplicated = lost_and_duplicated(url, table, seen)
+    lines.append(f"  - {label}: {seen.rate:,.0f} answers/s, answer p50 "
+                 f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
+                 f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
+                 f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}")
+    print(lines[-1], flush=True)
+    return seen.rate
+
+
+def saturated(kind: str, args) -> list[str]:
+    lines: list[str] = []
+    comparison = interleaved(
+        f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, {args.seconds:.0f} s "
+        "each", "answers/s",
+        ("survey", lambda: measured("survey", kind, lambda port: asyncio.run(
+            survey_saturated(port, args.clients, args.seconds)), survey_server, "answers",
+            lines)),
+        ("bare insert", lambda: measured("bare insert", kind, lambda port: asyncio.run(
+            bare_saturated(port, args.clients, args.seconds)),
+            lambda url, _tmp: bare_server(url), "bare_answers", lines)),
+        pairs=args.pairs)
+    return [comparison.report(SATURATED_FLOOR), "- runs in order:", *lines]
+
+
+def open_loop(kind: str, args) -> list[str]:
+    lines = [f"### Open loop (Poisson arrivals), {kind}, {WORKERS} workers, {args.seconds:.0f} s "
+             "per rate", "| offered answers/s | served answers/s | answer p50 | p99 | max | "
+             "first request p99 | floor |", "|---|---|---|---|---|---|---|"]
+    for rate in (float(r) for r in args.rates.split(",")):
+        with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
+            with survey_server(url, Path(tmp)) as server:
+                seen = asyncio.run(survey_open_loop(server.port, rate, args.seconds, seed=1))
+            lost, duplicated = lost_and_duplicated(url, "answers", seen)
+        p99 = percentile_ms(seen.answer_latencies, 0.99)
+        first = percentile_ms(seen.start_latencies, 0.99)
+        verdicts = []
+        if rate in OPEN_LOOP_FLOORS_MS:
+            verdicts.append(f"p99 < {OPEN_LOOP_FLOORS_MS[rate]:.0f} ms: "
+                            f"{'met' if p99 < OPEN_LOOP_FLOORS_MS[rate] else 'NOT met'}")
+        if rate == FIRST_REQUEST_FLOOR_MS[0]:
+            verdicts.append(f"first p99 < {FIRST_REQUEST_FLOOR_MS[1]:.0f} ms: "
+                            f"{'met' if first < FIRST_REQUEST_FLOOR_MS[1] else 'NOT met'}")
+        if lost or duplicated:
+            verdicts.append(f"LOST {lost}, DUPLICATED {duplicated}")
+        lines.append(f"| {rate:,.0f} | {seen.rate:,.0f} | "
+                     f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms | {p99:.1f} ms | "
+                     f"{percentile_ms(seen.answer_latencies, 1.0):.1f} ms | {first:.1f} ms | "
+                     f"{'; '.join(verdicts) or '—'} |")
+        print(lines[-1], flush=True)
+    return lines
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--respondents", type=int, default=50)
-    parser.add_argument("--surveys", type=int, default=4)
-    parser.add_argument("--workers", default="2",
-                        help="comma-separated worker counts to measure, e.g. 1,4")
-    parser.add_argument("--loops", default="auto",
-                        help="comma-separated event loops to measure: auto, asyncio, uvloop")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--mode", choices=["saturated", "open", "both"], default="both")
+    parser.add_argument("--pairs", type=int, default=3)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--clients", type=int, default=50)
+    parser.add_argument("--rates", default="100,200,500,1000")
+    parser.add_argument("--databases", default="postgresql",
+                        help="comma-separated: postgresql, sqlite")
     args = parser.parse_args()
-    rates: dict[tuple[str, int, str], float] = {}
-    for workers in (int(w) for w in args.workers.split(",")):
-        for loop in args.loops.split(","):
-            with tempfile.TemporaryDirectory() as tmp:
-                data = Path(tmp)
-                rates["sqlite", workers, loop] = measure(
-                    "sqlite", f"sqlite:///{data / 'load.db'}", data, args, workers, loop)
-                schema = "bench_" + secrets.token_hex(4)
-                with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-                    conn.execute(f'CREATE SCHEMA "{schema}"')
-                try:
-                    rates["postgresql", workers, loop] = measure(
-                        "postgresql", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
-                        f"?options=-csearch_path%3D{schema}", data, args, workers, loop)
-                finally:
-                    with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-                        conn.execute(f'DROP SCHEMA "{schema}" CASCADE')
-    _, *first = next(iter(rates))
-    for (database, *config), rate in rates.items():
-        if config != first:
-            print(f"{database}: {config[0]} worker(s), loop {config[1]} against {first[0]}, "
-                  f"loop {first[1]}: {rate / rates[database, *first]:.2f}x the answers/s")
+    out: list[str] = []
+    for kind in args.databases.split(","):
+        if args.mode in ("saturated", "both"):
+            out += saturated(kind, args)
+        if args.mode in ("open", "both"):
+            out += open_loop(kind, args)
+    print("\n".join(out))
+
 
 if __name__ == "__main__":
     os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")

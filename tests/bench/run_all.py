@@ -1,0 +1,58 @@
+"""``make bench``: every bench in this folder, one after another, their output written to
+``docs/bench-results.md`` (the file the README links), headed by when and on what machine they
+ran. The figures to quote are the ratios each bench measures in one run; nothing is copied by
+hand.
+
+    .venv/bin/python tests/bench/run_all.py [--out docs/bench-results.md] [NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from dilemma_contract.files import write_text
+
+BENCH_DIR = Path(__file__).resolve().parent
+NOT_BENCHES = {"run_all.py", "interleaved.py", "bare_insert.py", "__init__.py"}
+
+
+def benches(names: list[str]) -> list[Path]:
+    every = sorted(p for p in BENCH_DIR.glob("*.py") if p.name not in NOT_BENCHES)
+    return [p for p in every if not names or p.stem in names]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", type=Path, default=Path("docs/bench-results.md"))
+    parser.add_argument("names", nargs="*", help="bench file names without .py (default: all)")
+    args = parser.parse_args()
+    sections = [f"# Benchmark results\n\nWritten by `make bench` on "
+                f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC; {platform.machine()}, "
+                f"{os.cpu_count()} cores, Python {platform.python_version()}. Each bench "
+                "measures ours against its reference in the same run; quote the ratios.\n"]
+    failed = 0
+    for bench in benches(args.names):
+        print(f"== {bench.name}", flush=True)
+        started = time.monotonic()
+        result = subprocess.run([sys.executable, str(bench)], capture_output=True, text=True)
+        print(result.stdout[-4000:], result.stderr[-2000:] if result.returncode else "")
+        failed += result.returncode != 0
+        output = result.stdout.strip()
+        markdown = output.startswith("#")
+        sections.append(f"## `{bench.name}` ({time.monotonic() - started:.0f} s"
+                        f"{', FAILED' if result.returncode else ''})\n\n"
+                        + (output if markdown else f"```text\n{output}\n```") + "\n")
+    write_text(args.out, "\n".join(sections))
+    print(f"wrote {args.out}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
