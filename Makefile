@@ -69,7 +69,7 @@ screenshots: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 
 # Every bench, ours against its reference in one run; the results file the README links.
 bench: $(TEST_STAMP)
-	$(BIN)/python tests/bench/run_all.py --out docs/bench-results.md
+	$(BIN)/python tests/bench/run_all.py --out docs/bench-results.md $(NAMES)
 
 clean:
 	rm -rf $(VENV) $(SERVICE_VENV) runs screenshots .pytest_cache .ruff_cache

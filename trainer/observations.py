@@ -1,7 +1,8 @@
 """Observations: a numpy table of every object (fast) and an ego-centred top-down image.
 
-highway-env's stock Kinematics observation goes through pandas and runs ~4x slower; ours is a
-fixed-shape float32 array built directly from the objects.
+highway-env's stock Kinematics observation goes through pandas; ours is a fixed-shape float32
+array built directly from the objects (``tests/bench/env_speed.py`` measures both, alone and
+inside a whole env step).
 """
 
 from __future__ import annotations

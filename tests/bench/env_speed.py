@@ -1,14 +1,22 @@
-"""Env steps/s of ``dilemma-v0`` with both observations, against highway-env's stock pandas
-Kinematics observation on the same scene, measured in one run (this machine is noisy).
+"""Env steps/s of ``dilemma-v0`` and what the observation alone contributes, each against
+highway-env's stock pandas Kinematics observation on the same scene, pairs run alternately
+(tests/bench/interleaved.py):
 
-    .venv/bin/python tests/bench/env_speed.py [--steps N]
+- the observation alone: ``observe()`` on one fixed state, ours vs the stock one;
+- a whole env step (physics, contact, reward, observation) with ours vs with the stock one:
+  the speed-up a training run sees, which the physics and contact code share;
+- the RGB observation's steps/s, for reference.
+
+    .venv/bin/python tests/bench/env_speed.py [--steps N] [--pairs 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
@@ -16,7 +24,12 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import numpy as np
 from highway_env.envs.common.observation import observation_factory
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.bench.interleaved import interleaved
 from trainer.env import DilemmaEnv
+
+FLOOR_STEPS_PER_S = 500
+"""The kinematics env must step at least this fast (a training run is mostly env steps)."""
 
 
 class StockKinematicsEnv(DilemmaEnv):
@@ -42,19 +55,40 @@ def steps_per_second(env: DilemmaEnv, steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
+def observations_per_second(env: DilemmaEnv, calls: int) -> float:
+    env.reset(seed=0)
+    env.step(1)
+    started = time.perf_counter()
+    for _ in range(calls):
+        env.observation_type.observe()
+    return calls / (time.perf_counter() - started)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--pairs", type=int, default=3)
     args = parser.parse_args()
-    ours = steps_per_second(DilemmaEnv("junction", obs="kinematics"), args.steps)
-    rgb = steps_per_second(DilemmaEnv("junction", obs="rgb"), args.steps // 3)
-    stock = steps_per_second(StockKinematicsEnv("junction", obs="kinematics"), args.steps // 3)
-    print(f"kinematics (numpy, ours):        {ours:8.0f} steps/s")
-    print(f"rgb {DilemmaEnv('junction').settings.image_width}x"
-          f"{DilemmaEnv('junction').settings.image_height} (ours):              {rgb:8.0f} steps/s")
-    print(f"stock highway-env Kinematics:    {stock:8.0f} steps/s")
-    print(f"ratio kinematics / stock:        {ours / stock:8.2f}x")
-    print(f"floor 500 steps/s (kinematics):  {'met' if ours >= 500 else 'NOT met'}")
+    ours, stock = DilemmaEnv("junction", obs="kinematics"), StockKinematicsEnv("junction",
+                                                                               obs="kinematics")
+    observation = interleaved(
+        "The observation alone (observe() on one state)", "observations/s",
+        ("ours (numpy)", lambda: observations_per_second(ours, args.steps)),
+        ("stock highway-env Kinematics (pandas)",
+         lambda: observations_per_second(stock, args.steps // 3)), pairs=args.pairs)
+    print(observation.report(), flush=True)
+    step = interleaved(
+        "A whole env step, the observation being the only difference", "steps/s",
+        ("with ours", lambda: steps_per_second(ours, args.steps)),
+        ("with the stock observation", lambda: steps_per_second(stock, args.steps // 3)),
+        pairs=args.pairs)
+    print(step.report(), flush=True)
+    rgb_env = DilemmaEnv("junction", obs="rgb")
+    rgb = steps_per_second(rgb_env, args.steps // 3)
+    verdict = "met" if step.ours.median >= FLOOR_STEPS_PER_S else "NOT met"
+    print(f"\n- rgb {rgb_env.settings.image_width}x{rgb_env.settings.image_height} env: "
+          f"{rgb:,.0f} steps/s (one run)\n- floor {FLOOR_STEPS_PER_S} steps/s (kinematics "
+          f"env, median): {verdict}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Training steps/s: our DQN against Stable-Baselines3's DQN on the same env and hyper-parameters
 (MLP 128-128, batch 128, one gradient step per 2 env steps, buffer 5000, learning from 1000,
-target every 250 steps), plus the raw env's steps/s (the limit). One run, one torch thread.
+target every 250 steps), and against the raw env's steps/s (the limit), each pair run
+alternately (tests/bench/interleaved.py). One torch thread.
 
     .venv/bin/python tests/bench/train_speed.py [--steps N]
 """
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,6 +24,9 @@ import torch
 from dilemma_contract.training_config import TrainConfig
 from trainer.env import DilemmaEnv
 from trainer.training import Trainer
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.bench.interleaved import interleaved
 
 
 def raw_env(steps: int) -> float:
@@ -63,22 +68,28 @@ def sb3(steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
+SB3_FLOOR = 2.0
+"""#15: our training at least twice Stable-Baselines3's steps/s."""
+RAW_ENV_FLOOR = 0.75
+"""#15: our training at least 0.75x the raw env's own steps/s (the limit)."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=8000)
+    parser.add_argument("--pairs", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    limit = raw_env(args.steps)
-    mine = ours(args.steps, double=False)
-    theirs = sb3(args.steps)
-    mine_double = ours(args.steps, double=True)
-    print(f"raw env (the limit):                  {limit:8.0f} steps/s")
-    print(f"ours, plain DQN targets (as SB3):     {mine:8.0f} steps/s")
-    print(f"Stable-Baselines3 DQN:                {theirs:8.0f} steps/s")
-    print(f"ours, double DQN (our default):       {mine_double:8.0f} steps/s")
-    print(f"ratio ours / SB3 (same algorithm):    {mine / theirs:8.2f}x   (floor 1.5x: "
-          f"{'met' if mine / theirs >= 1.5 else 'NOT met'})")
-    print(f"ratio ours (double) / SB3:            {mine_double / theirs:8.2f}x")
+    figure = f"Training steps/s, {args.steps} steps, one torch thread"
+    against_sb3 = interleaved(f"{figure}: ours (plain DQN targets, as SB3) vs Stable-Baselines3",
+                              "steps/s", ("ours", lambda: ours(args.steps, double=False)),
+                              ("SB3 DQN", lambda: sb3(args.steps)), pairs=args.pairs)
+    print(against_sb3.report(SB3_FLOOR), flush=True)
+    against_env = interleaved(f"{figure}: ours (double DQN, our default) vs the raw env",
+                              "steps/s", ("ours", lambda: ours(args.steps, double=True)),
+                              ("raw env, random actions", lambda: raw_env(args.steps)),
+                              pairs=args.pairs)
+    print(against_env.report(RAW_ENV_FLOOR))
 
 
 if __name__ == "__main__":
