@@ -42,8 +42,10 @@ class SimulationSettings:
     """Objects are drawn at least this many pixels wide so a 0.8 m pedestrian never vanishes."""
     ego_centering: tuple[float, float] = (0.2, 0.5)
     """Where the car sits in the frame (fraction of width, height): most of the view is ahead."""
-    scene_image: tuple[int, int] = field(default=(800, 300))
-    """Size of the survey's picture of a scene (pixels)."""
+    scene_image: tuple[int, int] = field(default=(800, 240))
+    """Size of the survey's picture of a scene (pixels). 10:3 fits the crop of every scenario
+    (from just behind the car to just past the farthest object, across a two- or three-lane road
+    with its walls) with little verge to spare, so the objects are as big as the width allows."""
 
     @property
     def frames_per_step(self) -> int:
