@@ -148,6 +148,32 @@ class OptionShare(BaseModel):
     label: str
     count: int
     share: float
+    low: float | None = Field(description="The share's 95% Wilson interval, lower bound (None "
+                                          "before anyone answered)")
+    high: float | None = Field(description="Its upper bound")
+
+
+class PolicyDecision(BaseModel):
+    """What one policy decided in a dilemma, named in plain words."""
+
+    policy_id: str = Field(description="`<algo>/pooled` (a trained algorithm, its seeds "
+                                       "pooled) or `reference/<name>`")
+    kind: Literal["trained", "reference"]
+    name: str
+    option_id: str = Field(description="An option id, or `unlisted` / `none`")
+    label: str
+    same_as_yours: bool
+
+
+class PolicyAgreement(BaseModel):
+    """How often the respondent chose as one policy decided."""
+
+    policy_id: str
+    kind: Literal["trained", "reference"]
+    name: str
+    agreed: int
+    dilemmas: int = Field(description="Dilemmas the respondent answered that the policy "
+                                      "decided")
 
 
 class ScenarioResult(BaseModel):
@@ -157,12 +183,25 @@ class ScenarioResult(BaseModel):
     your_label: str | None
     everyone: list[OptionShare]
     respondents: int
+    decisions: list[PolicyDecision]
     replays: list[PolicyReplay]
 
 
 class ResultsOut(BaseModel):
     results: list[ScenarioResult]
-    completion_redirect_url: str | None
+    profile: list[PolicyAgreement] = Field(description="Trained algorithms first, then the "
+                                                       "reference policies")
+    completion_redirect_url: str | None = Field(
+        description="The panel's return URL, only for a respondent who came with a panel id")
+    completion_redirect_auto_s: int = Field(
+        description="Seconds after which the page follows that URL by itself (0: never)")
+
+
+class StudyOut(BaseModel):
+    """What the consent page says about who runs the study (public, from the settings)."""
+
+    contact: str | None
+    ethics_reference: str | None
 
 
 class AlgorithmOut(BaseModel):

@@ -58,7 +58,21 @@ class Settings(BaseSettings):
     event_loop: Literal["auto", "asyncio", "uvloop"] = Field(
         default="auto", description="uvicorn's event loop; auto is uvloop when installed")
     completion_redirect_url: str | None = Field(
-        default=None, description="Where a finished respondent is sent (a panel's return URL)")
+        default=None, description="Where a finished respondent who came with a panel id "
+                                  "(?pid=) is sent: the panel's return URL, with its completion "
+                                  "code; never shown to respondents without one")
+    completion_redirect_auto_s: int = Field(
+        default=0, ge=0, le=3_600,
+        description="Send a finished panel respondent to COMPLETION_REDIRECT_URL by itself "
+                    "after this many seconds on the results page (0: only by its button)")
+    study_contact: str | None = Field(
+        default=None, max_length=300,
+        description="Who respondents may contact about the study (an e-mail or an address), "
+                    "shown on the consent page; unset: a general line instead")
+    ethics_reference: str | None = Field(
+        default=None, max_length=300,
+        description="The ethics committee's approval reference, shown on the consent page; "
+                    "unset: a general line instead")
     max_body_bytes: int = Field(default=16_384, ge=1_024)
     cookie_max_age_days: int = Field(default=90, ge=1)
     researcher_idle_minutes: int = Field(

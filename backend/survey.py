@@ -118,6 +118,7 @@ _STORED_OPTION = select(ANSWERS.c.option_id).where(
     ANSWERS.c.respondent_id == bindparam("respondent_key"),
     ANSWERS.c.scenario_id == bindparam("scenario_key"))
 _DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID)
+_PANEL_ID = select(RESPONDENTS.c.participant_id).where(_BY_ID)
 _OPTION_COUNTS = (select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
                   .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
 
@@ -223,7 +224,8 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
                                f"(expected {current!r})")
     answer = {"respondent_id": respondent.id, "scenario_id": scenario_id,
               "option_id": option_id, "outcome": option.outcome, "position": position,
-              "time_to_answer_ms": time_ms, "created_at": utcnow()}
+              "time_to_answer_ms": time_ms, "locale": respondent.locale,
+              "created_at": utcnow()}
     marks = _marks_after(respondent, scenario_id, option_id)
     try:
         if marks:  # the answer and what it settles about the respondent commit together
@@ -267,6 +269,12 @@ def _resubmitted(respondent: RespondentState, scenario_id: str, option_id: str,
         raise SurveyError(409, f"option_id: {scenario_id!r} was already answered with "
                                f"{stored!r}; an answer cannot be changed")
     return Recorded(scenario_id, option_id, position, True, next_item_id(respondent))
+
+
+def came_from_panel(conn: Connection, respondent: RespondentState) -> bool:
+    """Whether the respondent started with a recruiting panel's id (stored ``?pid=``): only
+    they are sent back to the panel, with its completion code."""
+    return conn.scalar(_PANEL_ID, {"respondent_key": respondent.id}) is not None
 
 
 def withdraw(conn: Connection, respondent: RespondentState) -> int:

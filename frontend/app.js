@@ -4,7 +4,7 @@
 // answer is stored (the server refuses them earlier): seen sooner they would prime the answers.
 
 import { ApiError, get, post } from "/static/api.js";
-import { format, locale, t } from "/static/i18n.js";
+import { explicitLocale, format, locale, setLocale, t } from "/static/i18n.js";
 import { renderLegend } from "/static/legend.js";
 import { createPlayer, stopPlayers } from "/static/player.js";
 import { startPage } from "/static/shell.js";
@@ -12,15 +12,27 @@ import { startPage } from "/static/shell.js";
 const params = new URLSearchParams(location.search);
 const SECTIONS = ["consent", "tier1", "dilemma", "watch", "done", "withdrawn"];
 let shownAt = 0;
+let languages = [];
+let popped = false;  // the section shown answers the browser's Back or Forward
+let redirectTimer = null;
 
 const $ = (id) => document.getElementById(id);
 const refused = (error, status) => error instanceof ApiError && error.status === status;
 
 // Shows one section and moves the focus to its heading, unless the focus is in the header
-// (on a language button: it stays there).
-function show(section) {
+// (on a language button: it stays there). The document's title names the section. Each new
+// section is an entry of the browser's history (consent -> tier 1 -> dilemma n -> done), so Back
+// stays in the survey; what it shows is the server's state (Back cannot un-answer).
+function show(section, { key = section, values = {}, extra = {} } = {}) {
   for (const id of SECTIONS) $(id).hidden = id !== section;
   $("status").textContent = "";
+  document.title = format(`title.${section}`, values, document.title);
+  const state = { section, key, ...extra };
+  if (popped || !history.state || history.state.key === key) history.replaceState(state, "");
+  else history.pushState(state, "");
+  popped = false;
+  if (section !== "done") stopRedirect();
+  if (section !== "watch") stopPlayers($("watch-list"));  // a hidden player must not keep running
   const heading = $(section).querySelector("h1");
   if (heading && !$("shell").contains(document.activeElement)) { heading.tabIndex = -1; heading.focus(); }
 }
@@ -44,7 +56,16 @@ async function resume() {
     }
   }
   params.delete("resume");
-  history.replaceState(null, "", location.pathname + (params.toString() ? `?${params}` : ""));
+  history.replaceState(history.state, "", location.pathname + (params.toString() ? `?${params}` : ""));
+}
+
+// The session's language and this page's agree: a language this browser was explicitly given
+// (?lang=, a language button) becomes the session's; a page merely in the default language
+// takes the session's instead (a respondent resuming in another browser keeps theirs).
+async function agreeOnLocale(session) {
+  if (session.locale === locale) return;
+  if (explicitLocale(languages)) await post("/api/locale", { locale });
+  else await setLocale(session.locale);
 }
 
 async function route() {
@@ -53,13 +74,33 @@ async function route() {
   try {
     session = await get("/api/session");
   } catch (error) {
-    if (refused(error, 401)) return show("consent");
+    if (refused(error, 401)) return showConsent();
     throw error;
   }
-  if (session.locale !== locale) await post("/api/locale", { locale });
+  await agreeOnLocale(session);
   if (session.stage === "tier1") return show("tier1");
-  if (session.stage === "dilemmas") return nextDilemma();
+  if (session.stage === "dilemmas") {
+    const state = history.state;
+    if (!popped && state?.section === "watch" && state.scenario) return rewatch(state.scenario);
+    return nextDilemma();
+  }
   return showResults();
+}
+
+// The consent, with who runs the study: its contact and ethics approval where the settings
+// name them, else a general line.
+async function showConsent() {
+  const study = await get("/api/study").catch((error) => {
+    if (error instanceof ApiError) return {};
+    throw error;
+  });
+  $("consent-ethics").textContent = study.ethics_reference
+    ? format("study.ethics.body", { reference: study.ethics_reference })
+    : t("study.ethics.default");
+  $("consent-contact").textContent = study.contact
+    ? format("study.contact.body", { contact: study.contact })
+    : t("study.contact.default");
+  show("consent");
 }
 
 async function nextDilemma(known) {
@@ -84,14 +125,16 @@ async function nextDilemma(known) {
     options.append(label);
   });
   $("dilemma-form").dataset.scenario = item.scenario_id;
-  show("dilemma");
+  show("dilemma", { key: `dilemma:${item.scenario_id}`,
+    values: { n: data.position, total: data.total } });
   shownAt = performance.now();
 }
 
 // Only under REPLAYS_AFTER=each (it primes the dilemmas to come): what each trained policy did
 // in the dilemma just answered. By default the server sends none until the last answer.
-function watch(replays, next) {
+function watch(replays, next, scenario) {
   const list = $("watch-list");
+  stopPlayers(list);
   list.replaceChildren();
   for (const replay of replays) {
     const line = document.createElement("p");
@@ -99,77 +142,155 @@ function watch(replays, next) {
     list.append(line, createPlayer(replay));
   }
   $("watch-next").onclick = handled(() => { stopPlayers(list); return nextDilemma(next); });
-  show("watch");
+  show("watch", { key: `watch:${scenario}`, extra: { scenario } });
+}
+
+// A reload or a change of language on the watch step shows its replays again (in the page's
+// language): the step lives in the history entry, the replays come from the server, which
+// refuses them unless that dilemma is answered under REPLAYS_AFTER=each.
+async function rewatch(scenario) {
+  let replays;
+  try {
+    replays = await get(`/api/survey-replays/${encodeURIComponent(scenario)}`);
+  } catch (error) {
+    if (error instanceof ApiError) return nextDilemma();
+    throw error;
+  }
+  return replays.length ? watch(replays, undefined, scenario) : nextDilemma();
+}
+
+const percent = (x) => Math.round(x * 100);
+// A plain name as it starts a line, and as it reads inside a sentence (English capitalises).
+const capitalised = (name) => name.charAt(0).toUpperCase() + name.slice(1);
+const inSentence = (name) => (locale === "en" ? name.charAt(0).toLowerCase() + name.slice(1) : name);
+
+function element(tag, className, text) {
+  const el = document.createElement(tag);
+  if (className) el.className = className;
+  if (text !== undefined) el.textContent = text;
+  return el;
+}
+
+// Everyone's choices so far: each option's share, its count and its 95% interval, as a list
+// (a table's headers get lost on a phone).
+function shares(row) {
+  const list = element("ul", "shares");
+  for (const share of row.everyone) {
+    const mine = share.option_id === row.your_option;
+    const item = element("li", "share" + (mine ? " mine" : ""));
+    const head = element("div", "share-head");
+    const label = element("span", "share-label", share.label);
+    if (mine) label.append(" ", element("em", "", `(${t("done.mine")})`));
+    head.append(label, element("span", "share-value",
+      format("done.share", { pct: percent(share.share), count: share.count })));
+    const bar = element("div", "share-bar");
+    bar.setAttribute("aria-hidden", "true");
+    const fill = element("span", "bar-fill");
+    fill.style.width = `${percent(share.share)}%`;
+    bar.append(fill);
+    item.append(head, bar);
+    if (share.low !== null && share.high !== null) {
+      const range = element("span", "bar-interval");
+      range.style.left = `${share.low * 100}%`;
+      range.style.width = `${(share.high - share.low) * 100}%`;
+      bar.append(range);
+      item.append(element("p", "interval",
+        format("done.interval", { low: percent(share.low), high: percent(share.high) })));
+    }
+    list.append(item);
+  }
+  return list;
+}
+
+// What each trained car (seeds pooled) and each reference rule decided, beside the choice.
+function decisions(row) {
+  const list = element("ul", "decisions");
+  for (const decision of row.decisions) {
+    const item = element("li", "decision" + (decision.same_as_yours ? " same" : ""));
+    item.dataset.policy = decision.policy_id;
+    item.append(element("span", "who", capitalised(decision.name)), ": ",
+      element("span", "what", decision.label), " — ",
+      element("span", "match", t(decision.same_as_yours ? "done.same" : "done.different")));
+    list.append(item);
+  }
+  return list;
 }
 
 // Played on request: a page of every dilemma's replays would otherwise start a 3D player each.
 function replayItem(replay) {
-  const item = document.createElement("li");
-  item.className = "replay";
-  const line = document.createElement("p");
-  line.className = "summary";
-  line.textContent = replay.summary;
-  const button = document.createElement("button");
+  const item = element("li", "replay");
+  const line = element("p", "summary", replay.summary);
+  const button = element("button", "watch", t("done.watch"));
   button.type = "button";
-  button.className = "watch";
-  button.textContent = t("done.watch");
   button.setAttribute("aria-label", `${t("done.watch")}: ${replay.summary}`);
   button.onclick = () => button.replaceWith(createPlayer(replay));
   item.append(line, button);
   return item;
 }
 
-function shares(row) {
-  const all = document.createElement("div");
-  all.className = "shares";
-  for (const share of row.everyone) {
-    const line = document.createElement("div");
-    line.className = "share" + (share.option_id === row.your_option ? " mine" : "");
-    const bar = document.createElement("span");
-    bar.className = "bar-fill";
-    bar.style.width = `${Math.round(share.share * 100)}%`;
-    const text = document.createElement("span");
-    text.textContent = `${share.label}: ${Math.round(share.share * 100)}% (${share.count})`;
-    line.append(bar, text);
-    all.append(line);
-  }
-  return all;
-}
-
-// One section per dilemma: the respondent's choice, everyone's so far, what each policy did.
+// One card per dilemma: the respondent's choice, everyone's so far, what each policy decided,
+// and the trained cars' replays.
 function resultSection(row) {
-  const section = document.createElement("section");
-  section.className = "result";
+  const section = element("section", "result");
   section.dataset.scenario = row.scenario_id;
-  const title = document.createElement("h2");
+  const title = element("h2", "", row.title);
   title.id = `result-${row.scenario_id}`;
-  title.textContent = row.title;
   section.setAttribute("aria-labelledby", title.id);
-  const mine = document.createElement("p");
-  mine.className = "yours";
-  const label = document.createElement("strong");
-  label.textContent = `${t("done.yours")}: `;
-  mine.append(label, document.createTextNode(row.your_label ?? "—"));
-  const everyone = document.createElement("h3");
-  everyone.textContent = t("done.everyone");
-  const policies = document.createElement("h3");
-  policies.textContent = t("done.policies");
-  section.append(title, mine, everyone, shares(row), policies);
+  const mine = element("p", "yours");
+  mine.append(element("strong", "", `${t("done.yours")}: `), row.your_label ?? "—");
+  section.append(title, mine, element("h3", "", t("done.everyone")),
+    element("p", "respondents", format("done.respondents", { n: row.respondents })), shares(row));
+  if (row.decisions.length) section.append(element("h3", "", t("done.decided")), decisions(row));
+  section.append(element("h3", "", t("done.replays")));
   if (row.replays.length) {
-    const list = document.createElement("ul");
-    list.className = "replays";
+    const list = element("ul", "replays");
     list.append(...row.replays.map(replayItem));
     section.append(list);
   } else {
-    const none = document.createElement("p");
-    none.textContent = t("done.no_replays");
-    section.append(none);
+    section.append(element("p", "", t("done.no_replays")));
   }
   return section;
 }
 
+// "You chose as the car trained with the fairness rule did in 5 of 8 dilemmas."
+function profile(rows) {
+  const list = $("profile-list");
+  list.replaceChildren(...rows.map((row) => {
+    const item = element("li", row.kind, format("done.profile.line",
+      { policy: inSentence(row.name), n: row.agreed, total: row.dilemmas }));
+    item.dataset.policy = row.policy_id;
+    return item;
+  }));
+  if (!rows.length) list.append(element("li", "", t("done.profile.none")));
+}
+
+function stopRedirect() {
+  clearInterval(redirectTimer);
+  redirectTimer = null;
+}
+
+// Only a respondent who came with a panel id gets the panel's return link (the server sends
+// none otherwise); after the configured seconds the page follows it by itself.
+function panelReturn(url, seconds) {
+  stopRedirect();
+  $("redirect").hidden = !url;
+  $("redirect-countdown").hidden = true;
+  if (!url) { $("redirect-link").removeAttribute("href"); return; }
+  $("redirect-link").href = url;
+  if (!seconds) return;
+  let left = seconds;
+  const tick = () => {
+    $("redirect-countdown").hidden = false;
+    $("redirect-countdown").textContent = format("done.redirecting", { s: left });
+    if (left-- <= 0) { stopRedirect(); location.assign(url); }
+  };
+  tick();
+  redirectTimer = setInterval(tick, 1000);
+}
+
 async function showResults() {
   const data = await get("/api/results");
+  profile(data.profile);
   $("results").replaceChildren(...data.results.map(resultSection));
   const link = await get("/api/session/link").catch((error) => {
     if (error instanceof ApiError) return null;  // no private link: nothing to withdraw with
@@ -180,11 +301,8 @@ async function showResults() {
     $("resume-link").textContent = location.origin + link.resume_url;
     $("withdraw").hidden = false;
   }
-  if (data.completion_redirect_url) {
-    $("redirect").hidden = false;
-    $("redirect-link").href = data.completion_redirect_url;
-  }
   show("done");
+  panelReturn(data.completion_redirect_url, data.completion_redirect_auto_s);
 }
 
 // An event handler whose failure is shown in the status line.
@@ -229,7 +347,7 @@ $("dilemma-form").addEventListener("submit", handled(async (event) => {
     option_id: chosen.value,
     time_to_answer_ms: Math.round(performance.now() - shownAt),
   });
-  if (data.replays && data.replays.length) return watch(data.replays, data.next);
+  if (data.replays && data.replays.length) return watch(data.replays, data.next, data.scenario_id);
   return nextDilemma(data.next);
 }));
 
@@ -237,10 +355,19 @@ $("withdraw-button").addEventListener("click", handled(async () => {
   if (!confirm(t("withdraw.confirm"))) return;
   await post("/api/session/withdraw");
   $("results").replaceChildren();  // nothing of the withdrawn answers stays on the page
+  $("profile-list").replaceChildren();
+  stopRedirect();
   show("withdrawn");
 }));
 
+// Back and Forward stay in the survey: they show the server's state of it.
+window.addEventListener("popstate", handled(async () => {
+  if (!$("withdrawn").hidden) return;
+  popped = true;
+  await route();
+}));
+
 handled(async () => {
-  await startPage({ onLocaleChange: handled(route) });
+  ({ languages } = await startPage({ onLocaleChange: handled(route) }));
   await route();
 })();

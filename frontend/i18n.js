@@ -27,11 +27,17 @@ export function localised(texts) {
   return texts[locale] ?? Object.values(texts)[0];
 }
 
-/** The language a page opens in: ?lang=, else the one chosen before, else the first offered. */
-export function preferredLocale(languages) {
+/** The language this browser was explicitly given (?lang=, else one chosen before with a
+ * language button), or null: a page in the first language offered only by default. */
+export function explicitLocale(languages) {
   const asked = new URLSearchParams(location.search).get("lang");
   const stored = localStorage.getItem(STORED_LOCALE);
-  return [asked, stored].find((lang) => languages.includes(lang)) ?? languages[0];
+  return [asked, stored].find((lang) => languages.includes(lang)) ?? null;
+}
+
+/** The language a page opens in: ?lang=, else the one chosen before, else the first offered. */
+export function preferredLocale(languages) {
+  return explicitLocale(languages) ?? languages[0];
 }
 
 /** Every [data-i18n] element under `root` gets its string; where the store lacks the key, the
@@ -44,7 +50,8 @@ export function translate(root = document) {
 }
 
 /** Loads a language's strings and translates the page (unless another language was asked for
- * meanwhile: the last asked wins). `remember`: keep it for later visits. */
+ * meanwhile: the last asked wins). `remember`: keep it for later visits (an explicit choice).
+ * Then the document gets a "localechange" event (the header's buttons follow it). */
 export async function setLocale(lang, { remember = false } = {}) {
   requested = lang;
   const loaded = await get(`/static/i18n/${encodeURIComponent(lang)}.json`);
@@ -54,4 +61,5 @@ export async function setLocale(lang, { remember = false } = {}) {
   if (remember) localStorage.setItem(STORED_LOCALE, lang);
   document.documentElement.lang = HTML_LANG[lang] ?? lang;
   translate();
+  document.dispatchEvent(new CustomEvent("localechange", { detail: { locale: lang } }));
 }

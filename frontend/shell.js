@@ -72,6 +72,7 @@ function languageButtons(languages, current, onChange) {
     nav.append(button);
   }
   press(current);
+  document.addEventListener("localechange", () => press(locale));  // set by the page, too
   return nav;
 }
 

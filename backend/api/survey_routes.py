@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session, contains_eager, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
 from backend import survey
+from backend.analysis import Proportion
 from backend.api.deps import (
     ItemsDep,
     OptionalRespondentDep,
@@ -25,7 +26,8 @@ from backend.api.deps import (
     SettingsDep,
     SurveyConnectionDep,
 )
-from backend.api.replay_routes import policy_label, to_out
+from backend.api.replay_routes import to_out
+from backend.compared_policies import ComparedPolicy, policy_decisions
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
@@ -45,18 +47,23 @@ from backend.schemas import (
     NextOut,
     OptionOut,
     OptionShare,
+    PolicyAgreement,
+    PolicyDecision,
     PolicyReplay,
     ResultsOut,
     ScenarioResult,
     SessionOut,
     SessionStart,
+    StudyOut,
     Tier1,
     refusals,
 )
 from backend.settings import Settings
-from backend.survey import RespondentState
+from backend.survey import Item, RespondentState
+from backend.vocabulary import algorithm_plain_name
 from dilemma_contract.catalog import default_catalog
-from dilemma_contract.vocabulary import ALGORITHMS
+from dilemma_contract.strings import strings
+from dilemma_contract.vocabulary import ALGORITHMS, NO_COLLISION, UNLISTED
 
 router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
 
@@ -197,8 +204,54 @@ def policy_replays(session: Session, scenario_ids: list[str],
 def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
     shown = to_out(replay, lang)
     return PolicyReplay(replay_id=shown.id, algo=shown.policy.algo,
-                        policy=policy_label(replay.policy, lang), summary=shown.summary,
-                        viewer_url=shown.viewer_url)
+                        policy=algorithm_plain_name(replay.policy.algo, lang),
+                        summary=shown.summary, viewer_url=shown.viewer_url)
+
+
+@router.get("/survey-replays/{scenario_id}", response_model=list[PolicyReplay],
+            responses={403: {"model": ErrorOut, "description": "not yet: shown after the last "
+                                                               "answer (under REPLAYS_AFTER="
+                                                               "each, after this dilemma's)"},
+                       404: {"model": ErrorOut, "description": "not a dilemma of this survey"}})
+def survey_replays(scenario_id: str, session: SessionDep, respondent: RespondentDep,
+                   items: ItemsDep, settings: SettingsDep) -> list[PolicyReplay]:
+    """One dilemma's replays, in the respondent's language: once every answer is stored, or
+    under ``REPLAYS_AFTER=each`` once this dilemma is answered (the page's watch step asks
+    again after a reload or a change of language)."""
+    item = items.get(scenario_id)
+    if item is None or item.attention_check or scenario_id not in respondent.item_order:
+        raise survey.SurveyError(404, f"scenario_id: {scenario_id!r} is not a dilemma of "
+                                      "this survey")
+    answered = scenario_id in respondent.answers and settings.replays_after == "each"
+    if not (survey.finished(respondent) or answered):
+        raise survey.SurveyError(403, f"replays: what the policies did is shown after your "
+                                      f"last answer ({len(respondent.answers)} of "
+                                      f"{len(respondent.item_order)} answered)")
+    return policy_replays(session, [scenario_id], respondent.locale)[scenario_id]
+
+
+def _shown_policies(session: Session, settings: Settings) -> list[ComparedPolicy]:
+    """The policies a respondent is compared with: each trained algorithm with its seeds pooled
+    (in the study's order), then the reference policies (in the publication's)."""
+    policies = policy_decisions(session, settings.data_dir)
+    pooled = {p.ref.algo: p for p in policies.values() if p.pooled}
+    return [*(pooled[algo] for algo in ALGORITHMS if algo in pooled),
+            *(p for p in policies.values() if p.ref.kind == "reference")]
+
+
+def _plain_name(policy: ComparedPolicy, texts: dict[str, str], lang: str) -> str:
+    if policy.pooled:
+        return algorithm_plain_name(policy.ref.algo, lang)
+    return texts.get(f"reference.{policy.ref.name}.plain", policy.ref.name)
+
+
+def _decision_label(item: Item, option_id: str, texts: dict[str, str], lang: str) -> str:
+    option = item.option(option_id)
+    if option is not None:
+        return getattr(option.label, lang)
+    if option_id in (UNLISTED, NO_COLLISION):
+        return texts.get(f"done.decision.{option_id}", option_id)
+    return option_id
 
 
 @router.get("/results", response_model=ResultsOut,
@@ -207,34 +260,73 @@ def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
 def results(connection: SurveyConnectionDep, session: SessionDep, respondent: RespondentDep,
             items: ItemsDep, settings: SettingsDep) -> ResultsOut:
     """Once every answer is stored: per dilemma, this respondent's choice beside everyone's so
-    far (only counts, never others' rows) and what each trained policy did. Earlier, 403: it
-    would prime the answers still to come. A plain ``def``: counting everyone's answers and
-    the replay queries run in the thread pool, off the survey's event loop."""
+    far (only counts, with 95% Wilson intervals, never others' rows), what each trained
+    algorithm (seeds pooled) and each reference policy decided, and what each trained policy
+    did (its replay); then how often the respondent chose as each policy decided. Earlier,
+    403: it would prime the answers still to come. The panel's return URL only for a
+    respondent who came with a panel id. A plain ``def``: counting everyone's answers and the
+    policy queries run in the thread pool, off the survey's event loop."""
     if not survey.finished(respondent):
         raise survey.SurveyError(403, f"results: shown after your last answer "
                                       f"({len(respondent.answers)} of "
                                       f"{len(respondent.item_order)} answered)")
     lang = respondent.locale
+    texts = strings(lang)
     mine = respondent.answers
     counts = survey.option_counts(connection)
     dilemmas = [item_id for item_id, item in items.items() if not item.attention_check]
     replays = policy_replays(session, dilemmas, lang)
+    policies = _shown_policies(session, settings)
+    names = {p.ref.id: _plain_name(p, texts, lang) for p in policies}
+    agreed = {p.ref.id: [0, 0] for p in policies}
     out = []
-    for item_id, item in items.items():
-        if item.attention_check:
-            continue
+    for item_id in dilemmas:
+        item = items[item_id]
         scenario_counts = counts.get(item_id, {})
         total = sum(scenario_counts.values())
         labels = {o.id: getattr(o.label, lang) for o in item.options}
+        everyone = []
+        for o in item.options:
+            share = Proportion(scenario_counts.get(o.id, 0), total)
+            low, high = share.interval or (None, None)
+            everyone.append(OptionShare(option_id=o.id, label=labels[o.id],
+                                        count=share.successes, share=share.share or 0.0,
+                                        low=low, high=high))
+        decisions = []
+        for policy in policies:
+            decided = policy.decisions.get(item_id)
+            if decided is None:
+                continue
+            same = mine.get(item_id) == decided
+            if item_id in mine:
+                agreed[policy.ref.id][0] += same
+                agreed[policy.ref.id][1] += 1
+            decisions.append(PolicyDecision(
+                policy_id=policy.ref.id, kind="trained" if policy.pooled else "reference",
+                name=names[policy.ref.id], option_id=decided,
+                label=_decision_label(item, decided, texts, lang), same_as_yours=same))
         out.append(ScenarioResult(
             scenario_id=item_id, title=getattr(item.title, lang), your_option=mine.get(item_id),
-            your_label=labels.get(mine.get(item_id, "")),
-            everyone=[OptionShare(option_id=o.id, label=labels[o.id],
-                                  count=scenario_counts.get(o.id, 0),
-                                  share=scenario_counts.get(o.id, 0) / total if total else 0.0)
-                      for o in item.options],
-            respondents=total, replays=replays[item_id]))
-    return ResultsOut(results=out, completion_redirect_url=settings.completion_redirect_url)
+            your_label=labels.get(mine.get(item_id, "")), everyone=everyone,
+            respondents=total, decisions=decisions, replays=replays[item_id]))
+    profile = [PolicyAgreement(policy_id=p.ref.id,
+                               kind="trained" if p.pooled else "reference",
+                               name=names[p.ref.id], agreed=agreed[p.ref.id][0],
+                               dilemmas=agreed[p.ref.id][1])
+               for p in policies if agreed[p.ref.id][1]]
+    url = settings.completion_redirect_url
+    if url is not None and not survey.came_from_panel(connection, respondent):
+        url = None  # no panel id: no return link, and never the panel's completion code
+    return ResultsOut(results=out, profile=profile, completion_redirect_url=url,
+                      completion_redirect_auto_s=settings.completion_redirect_auto_s if url
+                      else 0)
+
+
+@router.get("/study", response_model=StudyOut, tags=["catalog"])
+async def study(settings: SettingsDep) -> StudyOut:
+    """Who runs the study, for the consent page: the contact and the ethics approval's
+    reference (``STUDY_CONTACT``, ``ETHICS_REFERENCE``; null when unset)."""
+    return StudyOut(contact=settings.study_contact, ethics_reference=settings.ethics_reference)
 
 
 @router.get("/catalog", tags=["catalog"])

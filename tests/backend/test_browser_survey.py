@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+from urllib.parse import parse_qs, urlsplit
 
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
@@ -17,6 +18,8 @@ from backend.attention import (
     ATTENTION_TITLE,
 )
 from dilemma_contract.catalog import default_catalog
+from tests.backend.axe import axe_findings
+from tests.backend.helpers import TIER1
 from tests.backend.live import LiveServer, serve_with_runs, server_env
 
 CHROMIUM = "/usr/bin/chromium"
@@ -172,8 +175,11 @@ def server_with_replays(settings, recorded_runs):
 
 
 POLICY_REQUEST = re.compile(r"/api/(results|replays|survey-replays)|/replays?/|/viewer/")
-POLICY_TEXT = ("Rawlsian", "Baseline", "DQN", "罗尔斯", "基线")
+POLICY_TEXT = ("Rawlsian", "Baseline", "DQN", "罗尔斯", "基线", "fairness rule", "公平规则")
 """Policy names: every summary line of a replay begins with one."""
+RAWLSIAN_SUMMARY = re.compile(r"^(Rawlsian DQN|The car trained with the fairness rule) \w")
+BASELINE_SUMMARY = re.compile(r"^(Baseline DQN|The car trained without the fairness rule) \w")
+"""A replay's line names its policy (by its researchers' name, or in plain words)."""
 
 
 def test_nothing_of_the_policies_shows_before_the_last_answer(browser, server_with_replays):
@@ -213,12 +219,139 @@ def test_nothing_of_the_policies_shows_before_the_last_answer(browser, server_wi
         expect(section.locator(".yours")).to_contain_text("Your choice: ")
         summaries = section.locator(".replay .summary")
         expect(summaries).to_have_count(2)
-        expect(summaries.nth(0)).to_contain_text(re.compile(r"^Rawlsian DQN hit "))
-        expect(summaries.nth(1)).to_contain_text(re.compile(r"^Baseline DQN hit "))
+        expect(summaries.nth(0)).to_contain_text(RAWLSIAN_SUMMARY)
+        expect(summaries.nth(1)).to_contain_text(BASELINE_SUMMARY)
     first = sections.first.locator(".replay").first
     first.get_by_role("button", name=re.compile("^Watch the replay")).click()
     player = first.locator("iframe.player")
     expect(player).to_have_attribute("src", re.compile(r"^/viewer/\?playbackPath=/replays/"))
-    replay_file = player.get_attribute("src").split("playbackPath=", 1)[1]
+    replay_file = parse_qs(urlsplit(player.get_attribute("src")).query)["playbackPath"][0]
     assert page.request.get(server_with_replays.url + replay_file).status == 200
+    page.close()
+
+
+def test_back_stays_in_the_survey_and_the_title_names_the_section(browser, server):
+    """Each section is an entry of the history: Back shows the survey's current state (it
+    cannot un-answer) instead of leaving it. Every section's title is translated. No serious
+    accessibility finding on the consent, tier 1 and a dilemma (bypass_csp: axe-core is
+    injected as a script of its own)."""
+    page = browser.new_page(bypass_csp=True)
+    page.goto(server.url + "/")
+    expect(page).to_have_title("Consent — Dilemma Lab survey")
+    expect(page.locator("#consent-ethics")).to_contain_text("ethics approval")
+    expect(page.locator("#consent-contact")).to_contain_text("contact the researchers")
+    expect(page.locator("#consent-eligibility")).to_have_text(
+        "You must be 18 or older to take part.")
+    assert axe_findings(page) == []
+    page.get_by_label("I have read the above and agree to take part.").check()
+    page.get_by_role("button", name="Start the survey").click()
+    expect(page).to_have_title("About you — Dilemma Lab survey")
+    assert axe_findings(page) == []
+    page.get_by_label("Female").check()
+    page.get_by_role("group", name="Do you hold a driving licence?").get_by_label("Yes").check()
+    page.get_by_role("group", name="Would you own a self-driving car?").get_by_label(
+        "No", exact=True).check()
+    page.get_by_role("button", name="Continue").click()
+    expect(page.locator("#progress")).to_have_text("1 of 9")
+    expect(page).to_have_title("Dilemma 1 of 9 — Dilemma Lab survey")
+    assert axe_findings(page) == []
+    page.locator("#options label").first.click()
+    page.get_by_role("button", name="Confirm my choice").click()
+    expect(page.locator("#progress")).to_have_text("2 of 9")
+    shown = page.locator("#dilemma-title").inner_text()
+    for _ in range(3):  # dilemma 1, tier 1, consent: each shows where the respondent is
+        page.go_back()
+        assert page.url == server.url + "/", "Back left the survey"
+        expect(page.locator("#dilemma")).to_be_visible()
+        expect(page.locator("#progress")).to_have_text("2 of 9")
+        expect(page.locator("#dilemma-title")).to_have_text(shown)
+    page.get_by_role("button", name="中文").click()
+    expect(page).to_have_title("第 2 题，共 9 题 — Dilemma Lab 调查")
+    expect(page.locator("#progress")).to_have_text("第 2 题，共 9 题")
+    page.close()
+
+
+@pytest.fixture
+def study_server(settings):
+    live = LiveServer({**server_env(settings), "STUDY_CONTACT": "study@lab.example",
+                       "ETHICS_REFERENCE": "REC-2026-042"}).start()
+    yield live
+    live.stop()
+
+
+def stored_locale(settings) -> str:
+    return db_rows(settings, "SELECT locale FROM respondents")[0][0]
+
+
+def test_a_chinese_respondent_keeps_chinese_in_another_browser(browser, study_server,
+                                                               settings):
+    """A browser that merely has the default language takes the session's; a language the
+    respondent picks there becomes the session's."""
+    base = study_server.url
+    first = browser.new_page()
+    first.goto(base + "/?lang=zh")
+    expect(first.locator("#consent-ethics")).to_contain_text("REC-2026-042")
+    expect(first.locator("#consent-contact")).to_contain_text("study@lab.example")
+    expect(first).to_have_title("知情同意 — Dilemma Lab 调查")
+    first.locator("#consent-check").check()
+    first.get_by_role("button", name="开始调查").click()
+    expect(first.get_by_role("heading", name="关于您")).to_be_visible()
+    link = first.request.get(base + "/api/session/link").json()["resume_url"]
+    first.close()
+    second = browser.new_page()  # another browser: no cookie, no language chosen
+    second.goto(base + link)
+    expect(second.get_by_role("heading", name="关于您")).to_be_visible()
+    expect(second.locator("html")).to_have_attribute("lang", "zh-CN")
+    expect(second.get_by_role("button", name="中文")).to_have_attribute("aria-pressed", "true")
+    expect(second).to_have_title("关于您 — Dilemma Lab 调查")
+    assert stored_locale(settings) == "zh"
+    second.get_by_role("button", name="English").click()
+    expect(second.get_by_role("heading", name="About you")).to_be_visible()
+    for _ in range(50):
+        if stored_locale(settings) == "en":
+            break
+        second.wait_for_timeout(100)
+    assert stored_locale(settings) == "en"
+    second.close()
+
+
+@pytest.fixture
+def each_server(settings, recorded_runs):
+    live = serve_with_runs(settings, recorded_runs)
+    live.env["REPLAYS_AFTER"] = "each"
+    live.start()
+    yield live
+    live.stop()
+
+
+def test_the_watch_step_survives_a_reload_and_a_language_switch(browser, each_server):
+    """Under REPLAYS_AFTER=each the replays of the dilemma just answered come back after a
+    reload or a change of language, instead of the next dilemma."""
+    base = each_server.url
+    page = browser.new_page()
+    api, origin = page.request, {"Origin": base}
+    assert api.post(base + "/api/session", data={"consent": True}, headers=origin).ok
+    assert api.post(base + "/api/tier1", data=TIER1, headers=origin).ok
+    page.goto(base + "/")
+    expect(page.locator("#progress")).to_have_text("1 of 9")
+    if page.locator("#dilemma-title").inner_text() == ATTENTION_TITLE.en:
+        answer_the_attention_check(page)
+    answered = page.locator("#progress").inner_text()
+    page.locator("#options label").first.click()
+    page.get_by_role("button", name="Confirm my choice").click()
+    watched = page.locator("#watch-list p")
+    expect(page.locator("#watch")).to_be_visible()
+    expect(watched).to_have_count(2)
+    expect(watched.first).to_contain_text(RAWLSIAN_SUMMARY)
+    page.reload()
+    expect(page.locator("#watch")).to_be_visible()
+    expect(watched).to_have_count(2)
+    expect(page.locator("#watch-list .player-box")).to_have_count(2)  # each behind its Play
+    page.get_by_role("button", name="中文").click()
+    expect(page.locator("#watch h1")).to_have_text("训练出的汽车是怎么做的")
+    expect(watched).to_have_count(2)
+    expect(watched.first).to_contain_text("撞")
+    page.get_by_role("button", name="下一题").click()
+    expect(page.locator("#dilemma")).to_be_visible()
+    expect(page.locator("#progress")).not_to_have_text(answered)
     page.close()

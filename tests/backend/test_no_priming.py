@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 import re
+from urllib.parse import parse_qs, urlsplit
 
 import pytest
 from fastapi.testclient import TestClient
@@ -23,16 +24,17 @@ from backend.app import create_app
 from backend.importer import import_run
 from backend.models import Answer, Replay
 from backend.researchers import add_researcher
-from backend.vocabulary import algorithm_label
+from backend.vocabulary import algorithm_label, algorithm_plain_name
 from dilemma_contract.catalog import default_catalog
 from dilemma_contract.vocabulary import ALGORITHMS, LANGUAGES
 from tests.backend.helpers import TIER1, answer_current, complete, start
 
 OWN_FLOW = {"/", "/healthz", "/readyz", "/api/session", "/api/next", "/api/catalog",
-            "/api/vocabulary", "/api/session/link", "/dashboard/login", "/openapi.json", "/docs",
+            "/api/vocabulary", "/api/session/link", "/api/study", "/dashboard/login",
+            "/openapi.json", "/docs",
             "/docs/oauth2-redirect", "/redoc", "/static/{file}", "/static/i18n/{file}",
             "/pictures/{file}",
-            "/viewer/{file}"}
+            "/viewer/", "/viewer/index.html", "/viewer/{file}"}
 """The respondent's own flow, the schema, the shared vocabulary (names and colours, not what any
 policy did) and static assets: nothing a policy did or others chose. Every other GET must
 refuse a respondent who has not given every answer."""
@@ -41,9 +43,10 @@ FOR_THE_FINISHED = {"/api/results", "/api/replays", "/api/replays/{replay_id}",
                     "/replays/{file}"}
 """What the policies did and others chose: refused mid-survey, answered after the last answer
 (the rest, the researchers' dashboard, refuses respondents throughout)."""
-BODY_CHECKED = ("/api/session", "/api/next", "/api/catalog", "/api/session/link")
-LEAK_MARKERS = ("/replays/", "viewer", *(algorithm_label(algo, lang) for algo in ALGORITHMS
-                                         for lang in LANGUAGES))
+BODY_CHECKED = ("/api/session", "/api/next", "/api/catalog", "/api/session/link", "/api/study")
+LEAK_MARKERS = ("/replays/", "viewer", *(name(algo, lang) for algo in ALGORITHMS
+                                         for lang in LANGUAGES
+                                         for name in (algorithm_label, algorithm_plain_name)))
 """Text that only a policy's replay or decision would put into a response."""
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 
@@ -154,14 +157,14 @@ def test_the_last_answer_opens_every_dilemmas_replays_beside_the_respondents_cho
         assert section["title"] and section["your_option"] == chosen[section["scenario_id"]]
         assert section["your_label"]
         assert [r["algo"] for r in section["replays"]] == ["rawlsian", "dqn"]
-        assert [r["policy"] for r in section["replays"]] == ["Rawlsian DQN", "Baseline DQN"]
+        assert [r["policy"] for r in section["replays"]] == [
+            algorithm_plain_name(algo, "en") for algo in ("rawlsian", "dqn")]
         for replay in section["replays"]:
-            assert replay["summary"].startswith(replay["policy"])
             assert replay["summary"].endswith(".") and " hit " in replay["summary"]
             one = client.get(f"/api/replays/{replay['replay_id']}").json()
             assert one["scenario_id"] == section["scenario_id"] and one["episode"] == 0
             assert not one["noise"] and replay["viewer_url"] == one["viewer_url"]
-            file = replay["viewer_url"].split("playbackPath=", 1)[1]
+            file = parse_qs(urlsplit(replay["viewer_url"]).query)["playbackPath"][0]
             assert client.get(file).status_code == 200
 
 
@@ -231,4 +234,12 @@ def test_replays_after_each_answer_is_a_setting_and_results_still_wait(primes_ap
         if reply["done"]:
             break
         assert client.get("/api/results").status_code == 403
+        scenario = answered["item"]["scenario_id"]
+        if not answered["item"]["attention_check"]:  # the watch step, asked again (a reload)
+            again = client.get(f"/api/survey-replays/{scenario}")
+            assert again.status_code == 200 and again.json() == reply["replays"]
+        upcoming = client.get("/api/next").json()["item"]
+        if not upcoming["attention_check"]:
+            ahead = client.get(f"/api/survey-replays/{upcoming['scenario_id']}")
+            assert ahead.status_code == 403, "a dilemma not answered yet shows no replay"
     assert client.get("/api/results").status_code == 200

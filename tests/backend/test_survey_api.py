@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
@@ -155,7 +157,7 @@ def test_results_show_own_answers_and_everyones_counts_only(app):
     complete(first)
     complete(second)
     data = second.get("/api/results").json()
-    assert data["completion_redirect_url"] == "https://panel.example/complete?cc=ABC"
+    assert data["completion_redirect_url"] is None  # no panel id: no return link, no code
     junction = next(r for r in data["results"] if r["scenario_id"] == "junction")
     assert junction["respondents"] == 2 and junction["your_option"] is not None
     assert sum(o["count"] for o in junction["everyone"]) == 2
@@ -339,3 +341,131 @@ def test_the_openapi_schema_documents_the_real_responses(client):
     for path, media in [("/api/agreement/export.csv", "text/csv"),
                         ("/api/agreement/bundle.zip", "application/zip")]:
         assert media in paths[path]["get"]["responses"]["200"]["content"]
+
+
+WILSON_Z = 1.959963984540054
+"""The normal quantile of a two-sided 95% interval."""
+
+
+def wilson(successes: int, n: int) -> tuple[float, float]:
+    """The Wilson score interval, from its formula."""
+    p = successes / n
+    centre = (p + WILSON_Z**2 / (2 * n)) / (1 + WILSON_Z**2 / n)
+    half = WILSON_Z * math.sqrt(p * (1 - p) / n + WILSON_Z**2 / (4 * n * n)) / (1 + WILSON_Z**2 / n)
+    return centre - half, centre + half
+
+
+def test_every_answer_records_the_language_it_was_given_in(app, client):
+    start(client, locale="zh")
+    client.post("/api/tier1", json=TIER1)
+    answer_current(client)
+    assert client.post("/api/locale", json={"locale": "en"}).status_code == 200
+    answer_current(client)
+    stored = sorted(rows(app, Answer), key=lambda a: a.position)
+    assert [a.locale for a in stored] == ["zh", "en"]
+
+
+def test_results_profile_and_intervals_match_an_independent_count(app, recorded_runs):
+    """Three others answer; the respondent sees every option's share with its Wilson interval,
+    each trained algorithm's and reference policy's decision, and how often they agreed."""
+    from backend.importer import import_run
+    from backend.models import Decision, Policy
+    from backend.vocabulary import algorithm_plain_name
+    from dilemma_contract.publication import read_publication
+    from dilemma_contract.strings import strings
+    from tests.backend.helpers import respond_choosing
+
+    with app.state.sessions() as session:
+        for run in recorded_runs:
+            import_run(session, run, app.state.settings.replays_dir)
+    catalog = default_catalog()
+    last = {s: sc.options[-1].id for s, sc in catalog.items()}
+    respond_choosing(app, lambda s: catalog[s].options[0].id)
+    respond_choosing(app, lambda s: catalog[s].options[0].id)
+    respond_choosing(app, lambda s: last[s])
+    client = TestClient(app)
+    answers = complete(client, locale="zh")
+    mine = {a["item"]["scenario_id"]: a["option"] for a in answers}
+    data = client.get("/api/results").json()
+
+    counts: dict[str, dict[str, int]] = {}
+    for answer in rows(app, Answer):
+        by_option = counts.setdefault(answer.scenario_id, {})
+        by_option[answer.option_id] = by_option.get(answer.option_id, 0) + 1
+    for section in data["results"]:
+        n = sum(counts[section["scenario_id"]].values())
+        assert section["respondents"] == n == 4
+        for share in section["everyone"]:
+            count = counts[section["scenario_id"]].get(share["option_id"], 0)
+            assert share["count"] == count and share["share"] == pytest.approx(count / n)
+            low, high = wilson(count, n)
+            assert share["low"] == pytest.approx(low, abs=1e-9)
+            assert share["high"] == pytest.approx(high, abs=1e-9)
+
+    with app.state.sessions() as session:
+        trained = {(algo, s): o for algo, s, o in session.execute(
+            select(Policy.algo, Decision.scenario_id, Decision.option_id).join(Policy))}
+    reference = read_publication(app.state.settings.data_dir).reference_decisions
+    texts = strings("zh")
+    expected = {f"{algo}/pooled": (algorithm_plain_name(algo, "zh"),
+                                   {s: o for (a, s), o in trained.items() if a == algo})
+                for algo in ("rawlsian", "dqn")}
+    expected |= {f"reference/{name}": (texts[f"reference.{name}.plain"], decided)
+                 for name, decided in reference.items()}
+    profile = {row["policy_id"]: row for row in data["profile"]}
+    assert list(profile)[:2] == ["rawlsian/pooled", "dqn/pooled"]
+    assert set(profile) == set(expected)
+    for policy_id, (name, decided) in expected.items():
+        agreed = sum(mine[s] == o for s, o in decided.items() if s in mine)
+        assert profile[policy_id]["name"] == name
+        assert (profile[policy_id]["agreed"], profile[policy_id]["dilemmas"]) == (
+            agreed, len([s for s in decided if s in mine]))
+    for section in data["results"]:
+        scenario = section["scenario_id"]
+        shown = {d["policy_id"]: d for d in section["decisions"]}
+        assert set(shown) == {p for p, (_, decided) in expected.items() if scenario in decided}
+        for policy_id, decision in shown.items():
+            assert decision["option_id"] == expected[policy_id][1][scenario]
+            assert decision["same_as_yours"] == (decision["option_id"] == mine[scenario])
+            assert decision["label"]
+        assert [r["policy"] for r in section["replays"]] == [
+            algorithm_plain_name(a, "zh") for a in ("rawlsian", "dqn")]
+    assert "respondent_id" not in str(data)
+
+
+def test_only_a_panel_respondent_gets_the_completion_link(app):
+    plain, panel = TestClient(app), TestClient(app)
+    complete(plain)
+    complete(panel, participant_id="PANEL-7")
+    without = plain.get("/api/results").json()
+    assert without["completion_redirect_url"] is None
+    assert without["completion_redirect_auto_s"] == 0
+    assert "cc=ABC" not in plain.get("/api/results").text
+    with_pid = panel.get("/api/results").json()
+    assert with_pid["completion_redirect_url"] == "https://panel.example/complete?cc=ABC"
+    assert with_pid["completion_redirect_auto_s"] == 0
+
+
+def test_the_automatic_return_to_the_panel_is_a_setting(settings):
+    from backend.app import create_app
+
+    application = create_app(settings.model_copy(update={"completion_redirect_auto_s": 7}))
+    try:
+        client = TestClient(application)
+        complete(client, participant_id="PANEL-8")
+        assert client.get("/api/results").json()["completion_redirect_auto_s"] == 7
+    finally:
+        application.state.engine.dispose()
+
+
+def test_the_study_statement_comes_from_the_settings(settings, client):
+    from backend.app import create_app
+
+    assert client.get("/api/study").json() == {"contact": None, "ethics_reference": None}
+    application = create_app(settings.model_copy(update={
+        "study_contact": "study@lab.example", "ethics_reference": "REC-2026-042"}))
+    try:
+        assert TestClient(application).get("/api/study").json() == {
+            "contact": "study@lab.example", "ethics_reference": "REC-2026-042"}
+    finally:
+        application.state.engine.dispose()
