@@ -33,6 +33,8 @@ class Respondent(Base):
     consent_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
     locale: Mapped[str] = mapped_column(String(8))
     participant_id: Mapped[str | None] = mapped_column(String(64), index=True)
+    from_panel: Mapped[bool | None] = mapped_column(Boolean)
+    """The entry URL carried a panel id (kept even when the id itself is not)."""
     gender: Mapped[str | None] = mapped_column(String(24))
     driving_licence: Mapped[bool | None] = mapped_column(Boolean)
     would_own: Mapped[str | None] = mapped_column(String(16))

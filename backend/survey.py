@@ -118,7 +118,7 @@ _STORED_OPTION = select(ANSWERS.c.option_id).where(
     ANSWERS.c.respondent_id == bindparam("respondent_key"),
     ANSWERS.c.scenario_id == bindparam("scenario_key"))
 _DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID)
-_PANEL_ID = select(RESPONDENTS.c.participant_id).where(_BY_ID)
+_PANEL_ENTRY = select(RESPONDENTS.c.from_panel, RESPONDENTS.c.participant_id).where(_BY_ID)
 _OPTION_COUNTS = (select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
                   .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
 
@@ -157,7 +157,7 @@ def _skip_retired(conn: Connection, respondent: RespondentState,
 
 
 def start(conn: Connection, items: dict[str, Item], locale: str,
-          participant_id: str | None) -> RespondentState:
+          participant_id: str | None, from_panel: bool = False) -> RespondentState:
     order = list(items)
     _random.shuffle(order)
     option_orders = {}
@@ -169,7 +169,7 @@ def start(conn: Connection, items: dict[str, Item], locale: str,
     now = utcnow()
     conn.execute(_INSERT_RESPONDENT, {
         "id": respondent.id, "created_at": now, "consent_at": now, "locale": locale,
-        "participant_id": participant_id, "item_order": order, "option_orders": option_orders})
+        "participant_id": participant_id, "from_panel": from_panel, "item_order": order, "option_orders": option_orders})
     return respondent
 
 
@@ -272,9 +272,10 @@ def _resubmitted(respondent: RespondentState, scenario_id: str, option_id: str,
 
 
 def came_from_panel(conn: Connection, respondent: RespondentState) -> bool:
-    """Whether the respondent started with a recruiting panel's id (stored ``?pid=``): only
-    they are sent back to the panel, with its completion code."""
-    return conn.scalar(_PANEL_ID, {"respondent_key": respondent.id}) is not None
+    """Whether the respondent's entry URL carried a recruiting panel's id (``?pid=``, kept or
+    not): only they are sent back to the panel, with its completion code."""
+    row = conn.execute(_PANEL_ENTRY, {"respondent_key": respondent.id}).one_or_none()
+    return row is not None and (bool(row.from_panel) or row.participant_id is not None)
 
 
 def withdraw(conn: Connection, respondent: RespondentState) -> int:

@@ -101,7 +101,8 @@ async def start_session(body: SessionStart, request: Request, response: Response
         raise survey.SurveyError(429, "session: too many new sessions from this address; try "
                                       "again in a minute")
     panel_id = body.participant_id if settings.keep_panel_ids else None
-    respondent = survey.start(connection, items, body.locale, panel_id)
+    respondent = survey.start(connection, items, body.locale, panel_id,
+                              from_panel=body.participant_id is not None)
     _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 

@@ -15,7 +15,9 @@ def axe_findings(target: Page | Frame, impacts: tuple[str, ...] = BLOCKING_IMPAC
     """One line per violation of ``impacts`` on the current page (or frame): rule, impact and
     the first offending element, so a failing assertion says what to fix."""
     if not target.evaluate("() => typeof window.axe !== 'undefined'"):
-        target.add_script_tag(content=AXE_SCRIPT.read_text(encoding="utf-8"))
+        # Evaluated through the DevTools protocol, not as a <script> element: the pages' content
+        # security policy (script-src 'self') refuses inline scripts, and must stay as served.
+        target.evaluate(AXE_SCRIPT.read_text(encoding="utf-8") + "\n;true")
     result = target.evaluate("async () => await window.axe.run(document, "
                              "{resultTypes: ['violations']})")
     return [f"{v['id']} ({v['impact']}): {v['help']} at {v['nodes'][0]['target']}"

@@ -203,12 +203,14 @@ def test_0009_adds_answer_language_and_replay_variants_keeping_every_answer(data
     migrate(engine, "0009")
     assert "locale" in columns_of(engine, "answers")
     assert "variants" in columns_of(engine, "replays")
+    assert "from_panel" in columns_of(engine, "respondents")
     with engine.connect() as connection:
         assert connection.execute(sa.text("SELECT locale FROM answers")).all() == [
             (None,)] * len(answers), "answers stored before 0009 have no recorded language"
     migrate(engine, "0008", down=True)
     assert "locale" not in columns_of(engine, "answers")
     assert "variants" not in columns_of(engine, "replays")
+    assert "from_panel" not in columns_of(engine, "respondents")
     with engine.connect() as connection:
         assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
     engine.dispose()

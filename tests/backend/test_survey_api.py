@@ -6,6 +6,7 @@ import math
 
 import pytest
 from fastapi.testclient import TestClient
+import sqlalchemy as sa
 from sqlalchemy import func, select
 
 from backend import survey
@@ -444,6 +445,25 @@ def test_only_a_panel_respondent_gets_the_completion_link(app):
     with_pid = panel.get("/api/results").json()
     assert with_pid["completion_redirect_url"] == "https://panel.example/complete?cc=ABC"
     assert with_pid["completion_redirect_auto_s"] == 0
+
+
+def test_a_panel_respondent_whose_id_is_not_kept_still_gets_the_return_link(settings):
+    from backend.app import create_app
+
+    application = create_app(settings.model_copy(update={"keep_panel_ids": False}))
+    try:
+        panel, plain = TestClient(application), TestClient(application)
+        complete(panel, participant_id="PANEL-9")
+        complete(plain)
+        assert panel.get("/api/results").json()["completion_redirect_url"] == \
+            "https://panel.example/complete?cc=ABC"
+        assert plain.get("/api/results").json()["completion_redirect_url"] is None
+        with application.state.engine.connect() as connection:
+            assert sorted(connection.execute(sa.text(
+                "SELECT from_panel, participant_id FROM respondents")).all()) == [
+                (False, None), (True, None)], "the id itself is not stored"
+    finally:
+        application.state.engine.dispose()
 
 
 def test_the_automatic_return_to_the_panel_is_a_setting(settings):
