@@ -3,8 +3,7 @@
 // and words: the colour is never the only cue.
 //
 // It reads the public catalog (GET /api/catalog, fetched once per page): a scenario's `objects`
-// (kind, label, people) and `ego.speed_kmh` where the server sends them; without them it falls
-// back to one entry per kind of object the options name, and the car without its speed.
+// (kind, label, people) and `ego.speed_kmh`.
 
 import { ApiError, get } from "/static/api.js";
 import { format, localised, t } from "/static/i18n.js";
@@ -42,21 +41,12 @@ function entry(colour, shape, text) {
   return item;
 }
 
-// The scenario's objects as the legend lists them: the catalog's, else one per kind optioned.
-function objectsOf(scenario) {
-  if (Array.isArray(scenario.objects)) return scenario.objects;
-  const kinds = [...new Set((scenario.options ?? []).map((o) => o.outcome))];
-  return kinds.map((kind) => ({ kind, label: t(`legend.kind.${kind}`, kind), people: 0 }));
-}
-
 function entries(scenario, vocab) {
   const colours = vocab.colours ?? {};
   const colour = (name) => colours[name] ?? colours.other ?? "#646464";
-  const speed = scenario.ego && Number.isFinite(scenario.ego.speed_kmh)
-    ? format("legend.ego", { speed: speedText(scenario.ego.speed_kmh) })
-    : t("legend.ego_no_speed");
+  const speed = format("legend.ego", { speed: speedText(scenario.ego.speed_kmh) });
   const items = [entry(colour("ego"), "car", speed)];
-  for (const object of objectsOf(scenario)) {
+  for (const object of scenario.objects) {
     let text = localised(object.label) ?? object.kind;
     if (object.people > 1) text += " " + format("legend.people", { n: object.people });
     items.push(entry(colour(object.kind), object.kind === "pedestrian" ? "round" : "box", text));

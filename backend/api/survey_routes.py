@@ -338,7 +338,12 @@ async def catalog() -> list[dict]:
 
 @cache
 def _public_catalog() -> list[dict]:
+    """What the pages may show of each scenario: its words, options, the car's speed and the
+    objects in the scene (the picture's legend) — nothing of any policy's decision."""
     return [{"id": s.id, "title": s.title.model_dump(), "description": s.description.model_dump(),
+             "ego": {"speed_kmh": s.ego.speed_kmh},
+             "objects": [{"id": o.id, "kind": o.kind, "label": o.label.model_dump(),
+                          "people": o.people} for o in s.objects],
              "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
                          for o in s.options]}
             for s in default_catalog().values()]
