@@ -143,24 +143,59 @@ class ChiSquare:
     dof: int
 
 
+MIN_EXPECTED_COUNT = 5
+"""Cochran's rule: the chi-square approximation needs every expected count to be at least this;
+below it a test's p-value comes with a warning."""
+MIN_RESPONDENTS_PER_GROUP = 10
+"""Fewer respondents than this in a group tested also warn: the test counts answers, and one
+respondent gives every scenario's answer, so a handful of people make many dependent answers and
+the p-value overstates the evidence."""
+
+
 @dataclass(frozen=True)
 class GroupTest:
     """Agreement per group, and whether it depends on the group (None: too little data)."""
 
     groups: dict[str, Proportion]
     chi2_test: ChiSquare | None
+    warning: str | None = None
+    """Why the test's p-value should not be trusted (small samples), or None."""
 
 
-def group_test(agree_by_group: Mapping[str, tuple[int, int]]) -> GroupTest:
+def small_sample_warning(expected: np.ndarray, respondents: Mapping[str, int] | None = None
+                         ) -> str | None:
+    """Why a chi-square test on a table with ``expected`` counts (and ``respondents`` per
+    group tested, when known) is unreliable; None when neither rule is broken."""
+    reasons = []
+    low = int((np.asarray(expected) < MIN_EXPECTED_COUNT).sum())
+    if low:
+        reasons.append(f"{low} of {np.asarray(expected).size} expected counts below "
+                       f"{MIN_EXPECTED_COUNT}")
+    few = {g: n for g, n in (respondents or {}).items() if n < MIN_RESPONDENTS_PER_GROUP}
+    if few:
+        listed = ", ".join(f"{g}: {n}" for g, n in sorted(few.items()))
+        reasons.append(f"fewer than {MIN_RESPONDENTS_PER_GROUP} respondents in a group "
+                       f"({listed}), whose answers are not independent")
+    if not reasons:
+        return None
+    return "small sample, p-value unreliable: " + "; ".join(reasons)
+
+
+def group_test(agree_by_group: Mapping[str, tuple[int, int]],
+               respondents: Mapping[str, int] | None = None) -> GroupTest:
     """Agreement per group with intervals, and a chi-square test of whether it depends on the
-    group. ``agree_by_group`` maps group -> (agreeing answers, all answers)."""
+    group. ``agree_by_group`` maps group -> (agreeing answers, all answers); ``respondents``
+    (optional) group -> how many respondents gave them, for the small-sample warning."""
     groups = {g: Proportion(a, n) for g, (a, n) in agree_by_group.items()}
-    rows = [(a, n - a) for a, n in agree_by_group.values() if n > 0]
-    test = None
+    tested = {g: (a, n - a) for g, (a, n) in agree_by_group.items() if n > 0}
+    rows = list(tested.values())
+    test, warning = None, None
     if len(rows) >= 2 and all(sum(col) > 0 for col in zip(*rows, strict=True)):
-        chi2, p, dof, _ = chi2_contingency(np.array(rows))
+        chi2, p, dof, expected = chi2_contingency(np.array(rows))
         test = ChiSquare(chi2=float(chi2), p_value=float(p), dof=int(dof))
-    return GroupTest(groups, test)
+        warning = small_sample_warning(expected, {g: n for g, n in (respondents or {}).items()
+                                                  if g in tested})
+    return GroupTest(groups, test, warning)
 
 
 def majority(counts: Mapping[str, int]) -> str | None:

@@ -63,14 +63,21 @@ def trained_ref(policy: Policy) -> PolicyRef:
                      label=f"{label} seed {policy.seed} (trained on {policy.trained_on})")
 
 
-def pooled_ref(algo: str, trained_on: str | None = None, runs: int | None = None) -> PolicyRef:
-    """An algorithm's runs with their seeds pooled: over every training scenario, or only those
-    trained on ``trained_on``."""
+def pooled_ref(algo: str, trained_on: str | None = None, runs: int | None = None,
+               scenarios: int | None = None) -> PolicyRef:
+    """An algorithm's runs with their seeds pooled: over every training scenario (``runs``
+    and ``scenarios``, when given, say how many runs on how many training scenarios), or only
+    those trained on ``trained_on``."""
     label = algorithm_label(algo, LABEL_LANGUAGE)
     if trained_on is None:
+        if runs is None:
+            label = f"{label} (seeds pooled)"
+        else:
+            over = f" on {scenarios} training scenarios" if scenarios and scenarios > 1 else ""
+            label = f"{label} (all {runs} run{'s' if runs != 1 else ''}{over})"
         return PolicyRef(id=f"{algo}/pooled", kind="pooled", algo=algo, trained_on=None,
-                         seed=None, name=None, label=f"{label} (seeds pooled)")
-    seeds = f", {runs} seeds" if runs is not None else ""
+                         seed=None, name=None, label=label)
+    seeds = f", {runs} seed{'s' if runs != 1 else ''}" if runs is not None else ""
     return PolicyRef(id=f"{algo}/{trained_on}", kind="pooled", algo=algo, trained_on=trained_on,
                      seed=None, name=None, label=f"{label} (trained on {trained_on}{seeds})")
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import Select, and_, case, func, select
+from sqlalchemy import Select, and_, case, distinct, func, select
 from sqlalchemy.orm import Session
 
 from backend import analysis
@@ -224,8 +224,10 @@ def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
     return table
 
 
-def _group_agreement(counts: dict, policy: ComparedPolicy) -> GroupAgreement:
-    """Agreement with one policy per group (``counts``: group -> scenario -> choice -> n)."""
+def _group_agreement(counts: dict, policy: ComparedPolicy,
+                     respondents: dict[str, int]) -> GroupAgreement:
+    """Agreement with one policy per group (``counts``: group -> scenario -> choice -> n;
+    ``respondents``: group -> respondents counted, for the small-sample warning)."""
     tally = {}
     for group, scenario_counts in counts.items():
         agree = total = 0
@@ -233,17 +235,23 @@ def _group_agreement(counts: dict, policy: ComparedPolicy) -> GroupAgreement:
             if sid in policy.decisions:
                 share = analysis.agreement(chosen, policy.decisions[sid])
                 agree, total = agree + share.successes, total + share.n
-        tally[str(group).lower()] = (agree, total)
-    return GroupAgreement.of(analysis.group_test(tally))
+        tally[_group_key(group)] = (agree, total)
+    return GroupAgreement.of(analysis.group_test(tally, respondents), respondents)
+
+
+def _group_key(value: object) -> str:
+    """A tier-1 value as a group's name (``True`` -> ``true``)."""
+    return str(value).lower()
 
 
 def group_report(session: Session, ex: Exclusions, data_dir: Path,
                  policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION
                  ) -> GroupReport:
-    """Agreement with each policy (pooled ones aside) by tier-1 group, with a chi-square test
-    per policy."""
+    """Agreement with each policy by tier-1 group, with a chi-square test per policy, its
+    respondents per group and a warning where the samples are too small. A pooled policy is
+    compared by its majority decision over seeds, so each answer counts once."""
     policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
-    compared = {k: p for k, p in policies.items() if not p.pooled}
+    compared = policies
     choice = _choice_column(grain)
     groups: dict[str, dict[str, GroupAgreement]] = {}
     for column_name in GROUP_COLUMNS:
@@ -252,7 +260,12 @@ def group_report(session: Session, ex: Exclusions, data_dir: Path,
                          .join(Respondent, Respondent.id == Answer.respondent_id)
                          .where(*_answers_filter(ex), column.is_not(None))
                          .group_by(column, Answer.scenario_id, choice))
-        groups[column_name] = {k: _group_agreement(counts, p) for k, p in compared.items()}
+        respondents = {_group_key(g): int(n) for g, n in session.execute(
+            select(column, func.count(distinct(Answer.respondent_id)))
+            .join(Respondent, Respondent.id == Answer.respondent_id)
+            .where(*_answers_filter(ex), column.is_not(None)).group_by(column))}
+        groups[column_name] = {k: _group_agreement(counts, p, respondents)
+                               for k, p in compared.items()}
     return GroupReport(grain=grain, exclusions=ex,
                        policies={k: p.ref for k, p in compared.items()}, groups=groups)
 
@@ -289,7 +302,7 @@ def activity_report(session: Session) -> ActivityReport:
 
 def training_report(session: Session) -> TrainingReport:
     """The study's Table 6 and mean +- std reward curves per algorithm and training scenario
-    (its runs' seeds pooled)."""
+    (its runs' seeds pooled), and each algorithm's curve over all its runs."""
     windows: dict[int, list[tuple[int, float]]] = {}
     for policy_id, step, low in session.execute(
             select(TrainingWindow.policy_id, TrainingWindow.step, TrainingWindow.min_return)
@@ -307,4 +320,15 @@ def training_report(session: Session) -> TrainingReport:
         refs[ref.id] = ref
         minimums[ref.id] = [minimum_reward(list(lows)) for _, lows in series]
         curves[ref.id] = mean_curve(series)
-    return TrainingReport(policies=refs, table6=table6(minimums), curves=curves)
+    by_algo: dict[str, list[int]] = {}
+    for (algo, _), ids in sorted(runs.items()):
+        by_algo.setdefault(algo, []).extend(ids)
+    algorithm_curves = {}
+    for algo, ids in by_algo.items():
+        ref = pooled_ref(algo, runs=len(ids),
+                         scenarios=len({t for a, t in runs if a == algo}))
+        refs[ref.id] = ref
+        algorithm_curves[ref.id] = mean_curve([tuple(zip(*windows[i], strict=True))
+                                               for i in ids])
+    return TrainingReport(policies=refs, table6=table6(minimums), curves=curves,
+                          algorithm_curves=algorithm_curves)

@@ -60,10 +60,12 @@ class PolicyEntry(PolicyRef):
 class ProportionOut(BaseModel):
     """A share with its 95% Wilson interval and the count it rests on."""
 
-    successes: int
-    n: int
-    share: float | None
-    ci95: tuple[float, float] | None
+    successes: int = Field(description="Answers (or respondents) counted as agreeing or "
+                                       "choosing")
+    n: int = Field(description="Answers (or respondents) it rests on")
+    share: float | None = Field(description="successes / n; null when n = 0")
+    ci95: tuple[float, float] | None = Field(description="95% Wilson interval of share; null "
+                                                         "when n = 0")
 
     @classmethod
     def of(cls, proportion: Proportion, **fields: object) -> Self:
@@ -75,83 +77,161 @@ class ProportionOut(BaseModel):
 class OptionShare(ProportionOut):
     """How many respondents chose one option of a scenario."""
 
-    label: str
+    label: str = Field(description="The option's text in English")
     outcome: str = Field(description="The kind of object it hits (the coarse view)")
-    targets: list[str]
+    targets: list[str] = Field(description="The objects (catalog ids, or a side wall) it hits")
 
 
 class ScenarioAgreement(BaseModel):
-    id: str
-    title: str
+    id: str = Field(description="Catalog scenario id")
+    title: str = Field(description="Its title in English")
     n: int = Field(description="Answers counted (after exclusions)")
-    options: dict[str, OptionShare]
+    options: dict[str, OptionShare] = Field(description="option id -> answers choosing it")
     outcomes: dict[str, ProportionOut] = Field(description="Choices by kind (coarse view)")
-    majority: str | None
+    majority: str | None = Field(description="The most chosen choice at the report's grain "
+                                             "(ties: alphabetical first); null without answers")
     decisions: dict[str, str | None] = Field(description="policy id -> its decision here")
     agreement: dict[str, ProportionOut] = Field(description="policy id -> answers agreeing")
     replays: str = Field(description="The replay list of this scenario")
 
 
 class MajorityMatch(BaseModel):
-    matches: int
-    scenarios: int
+    matches: int = Field(description="Scenarios where the policy decides the respondents' "
+                                     "majority choice")
+    scenarios: int = Field(description="Scenarios with both a majority and a decision")
 
 
 class AgreementReport(BaseModel):
-    grain: Grain
-    respondents: int
-    respondents_with_full_pattern: int
-    exclusions: Exclusions
-    policies: dict[str, PolicyEntry]
-    scenarios: list[ScenarioAgreement]
-    kappa: dict[str, KappaSummary] = Field(description="policy id -> respondents' Cohen's kappa")
-    majority_match: dict[str, MajorityMatch]
-    fleiss_kappa: float | None = Field(description="Among respondents: the human ceiling")
+    grain: Grain = Field(description="What is compared: options (the decision unit) or kinds "
+                                     "(coarse)")
+    respondents: int = Field(description="Respondents kept by the exclusions")
+    respondents_with_full_pattern: int = Field(
+        description="Of them, those with every scenario answered (the kappas' raters)")
+    exclusions: Exclusions = Field(description="The exclusions applied")
+    policies: dict[str, PolicyEntry] = Field(description="policy id -> the policy")
+    scenarios: list[ScenarioAgreement] = Field(description="One per catalog scenario")
+    kappa: dict[str, KappaSummary] = Field(
+        description="policy id -> respondents' Cohen's kappa against it (policies decided in "
+                    "every scenario only)")
+    majority_match: dict[str, MajorityMatch] = Field(
+        description="policy id -> scenarios where it decides the majority's choice")
+    fleiss_kappa: float | None = Field(
+        description="Fleiss' kappa among respondents (human consensus): how much they agree "
+                    "with one another beyond chance; not a bound on a policy's mean Cohen's "
+                    "kappa, which can exceed it")
 
 
 class GroupAgreement(BaseModel):
-    groups: dict[str, ProportionOut]
-    chi2_test: ChiSquare | None
+    groups: dict[str, ProportionOut] = Field(
+        description="group -> answers agreeing with the policy (every scenario's answers)")
+    respondents: dict[str, int] = Field(
+        default_factory=dict, description="group -> respondents whose answers are counted")
+    chi2_test: ChiSquare | None = Field(
+        description="Chi-square test of independence of agreement and group (answers as the "
+                    "unit); null when not computable")
+    warning: str | None = Field(
+        default=None, description="Set when the test's p-value is unreliable: an expected "
+                                  "count below 5 (Cochran) or fewer than 10 respondents in a "
+                                  "group (backend.analysis.MIN_EXPECTED_COUNT, "
+                                  "MIN_RESPONDENTS_PER_GROUP)")
 
     @classmethod
-    def of(cls, test: GroupTest) -> GroupAgreement:
+    def of(cls, test: GroupTest, respondents: dict[str, int] | None = None) -> GroupAgreement:
         return cls(groups={g: ProportionOut.of(p) for g, p in test.groups.items()},
-                   chi2_test=test.chi2_test)
+                   respondents=respondents or {}, chi2_test=test.chi2_test,
+                   warning=test.warning)
 
 
 class GroupReport(BaseModel):
-    grain: Grain
-    exclusions: Exclusions
-    policies: dict[str, PolicyRef]
+    grain: Grain = Field(description="What is compared: options or kinds (coarse)")
+    exclusions: Exclusions = Field(description="The exclusions applied")
+    policies: dict[str, PolicyRef] = Field(
+        description="policy id -> the policy; a pooled one is compared by its majority "
+                    "decision over seeds (each answer counted once)")
     groups: dict[str, dict[str, GroupAgreement]] = Field(
         description="tier-1 field -> policy id -> agreement per group")
 
 
 class HourCount(BaseModel):
-    hour: str
-    completed: int
+    hour: str = Field(description="UTC hour, `YYYY-MM-DD HH:00`")
+    completed: int = Field(description="Surveys completed in that hour")
 
 
 class Funnel(BaseModel):
-    consented: int
-    tier1: int
-    answered_one: int
-    completed: int
-    passed_attention: int
+    """Every respondent stored, no exclusions."""
+
+    consented: int = Field(description="Respondents who consented")
+    tier1: int = Field(description="Of them, those who answered tier 1")
+    answered_one: int = Field(description="Those with at least one answer")
+    completed: int = Field(description="Those who finished")
+    passed_attention: int = Field(description="Those who finished and passed the attention "
+                                              "check")
 
 
 class ActivityReport(BaseModel):
-    timeline: list[HourCount]
-    funnel: Funnel
+    timeline: list[HourCount] = Field(description="Completions per hour, oldest first")
+    funnel: Funnel = Field(description="The completion funnel")
     repeated_panel_ids: int = Field(
         default=0, description="Panel ids (?pid=) that more than one respondent started with")
 
 
 class TrainingReport(BaseModel):
     policies: dict[str, PolicyRef] = Field(
-        description="Each algorithm's runs on one training scenario, seeds pooled")
-    table6: dict[str, Table6Row]
-    curves: dict[str, MeanCurve]
+        description="Each algorithm's runs on one training scenario, seeds pooled (the keys "
+                    "of table6 and curves), and each algorithm's runs on every training "
+                    "scenario pooled (the keys of algorithm_curves)")
+    table6: dict[str, Table6Row] = Field(
+        description="policy id -> minimum reward over its runs (the study's Table 6)")
+    curves: dict[str, MeanCurve] = Field(
+        description="policy id -> window minimum reward, mean and std over its runs, per step")
+    algorithm_curves: dict[str, MeanCurve] = Field(
+        default_factory=dict,
+        description="policy id -> the same over every run of one algorithm (all training "
+                    "scenarios): the dashboard's default training chart")
+
+
+class AgreementTables(BaseModel):
+    """The study bundle's agreement.json: the dashboard's four reports, as its API serves
+    them, with the bundle's exclusions and at option grain."""
+
+    agreement: AgreementReport = Field(description="GET /api/agreement")
+    groups: GroupReport = Field(description="GET /api/agreement/groups")
+    activity: ActivityReport = Field(description="GET /api/agreement/activity (no exclusions)")
+    training: TrainingReport = Field(description="GET /api/agreement/training")
+
+
+class Kept(BaseModel):
+    """How many of the stored rows a bundle keeps, and why the others were dropped."""
+
+    stored: int = Field(description="In the database when the bundle was made")
+    kept: int = Field(description="In this bundle")
+    dropped: int = Field(description="stored - kept")
+    dropped_because: dict[str, int] = Field(
+        description="reason -> rows dropped for it; respondents: `incomplete` (not finished: "
+                    "require_complete), `attention` (attention check failed or not reached: "
+                    "require_attention); one respondent can fail both, so these can add up "
+                    "to more than `dropped`. Answers: `respondent_excluded` (every answer of "
+                    "a dropped respondent), `too_fast` (time_to_answer_ms below min_answer_ms, "
+                    "of a kept respondent); these add up to `dropped`")
+
+
+class BundleManifest(BaseModel):
+    """The study bundle's manifest.json: what it holds and which exclusions made it."""
+
+    format: Literal["dilemma-lab/study-bundle"] = "dilemma-lab/study-bundle"
+    version: int = Field(default=2, description="2: respondents.csv, manifest.json and the "
+                                                "answers' shown orders and language")
+    created_at: str = Field(description="UTC time the bundle was made (ISO 8601)")
+    grain: Grain = Field(default="option", description="Every table compares options")
+    exclusions: Exclusions = Field(
+        description="Applied to answers.csv, respondents.csv and agreement.json alike")
+    exclusions_text: list[str] = Field(description="The exclusions in words")
+    respondents: Kept = Field(description="Respondents stored, kept (respondents.csv) and "
+                                          "dropped")
+    answers: Kept = Field(description="Rows of answers.csv (the attention check's included)")
+    dilemma_answers: int = Field(description="Kept answers to a catalog dilemma (not the "
+                                             "attention check): what agreement.json counts")
+    files: dict[str, str] = Field(description="file name -> what it holds")
 
 
 class LoginIn(BaseModel):

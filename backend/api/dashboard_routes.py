@@ -60,11 +60,13 @@ GrainQuery = Annotated[Literal["option", "kind"], Query(
     description="option (default): compare the options chosen, the decision unit; kind: the "
                 "kinds of object they hit, a coarse view blind to two options of one kind")]
 CSV_RESPONSE = {200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                      "description": "One row per answer (see the bundle's codebook.md)"}}
+                      "description": "One row per stored answer, no exclusions (columns: the "
+                                     "bundle's codebook.md)"}}
 ZIP_RESPONSE = {200: {"content": {"application/zip": {"schema": {"type": "string",
                                                                  "format": "binary"}}},
-                      "description": "answers.csv, codebook.md, catalog.json, policies.json, "
-                                     "agreement.json"}}
+                      "description": "answers.csv, respondents.csv, catalog.json, "
+                                     "policies.json, agreement.json, manifest.json, "
+                                     "codebook.md"}}
 
 
 @router.post("/auth/login", response_model=LoginOut,
@@ -106,7 +108,8 @@ def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep, settings
 @router.get("/agreement/groups", response_model=GroupReport)
 def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
                      settings: SettingsDep, grain: GrainQuery = "option") -> GroupReport:
-    """Agreement with each policy by tier-1 group, with a chi-square test per policy."""
+    """Agreement with each policy by tier-1 group, with a chi-square test per policy and a
+    `warning` where the samples are too small for it."""
     return q.group_report(session, ex, settings.data_dir, grain=grain)
 
 
@@ -126,7 +129,9 @@ def agreement_training(session: SessionDep, _: ResearcherDep) -> TrainingReport:
             responses=CSV_RESPONSE)
 def export_csv(session: SessionDep, _: ResearcherDep,
                settings: SettingsDep) -> StreamingResponse:
-    """Raw responses, one row per answer, with tier-1 fields and every policy's decision (an
+    """Raw responses: every stored answer, one row each, no exclusions (the study bundle's
+    answers.csv has the same columns, filtered by its exclusions), with tier-1 fields, the
+    options in the order shown, the language answered in and every policy's decision (an
     option id)."""
     policies = q.policy_decisions(session, settings.data_dir)
     return StreamingResponse(csv_rows(session, policies), media_type="text/csv",
@@ -137,7 +142,9 @@ def export_csv(session: SessionDep, _: ResearcherDep,
             responses=ZIP_RESPONSE)
 def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
                   settings: SettingsDep) -> Response:
-    """The study bundle: CSV, codebook, catalog, policies and decisions, agreement tables, all
-    at option grain."""
+    """The study bundle: answers.csv and respondents.csv filtered by the exclusions given
+    (the same as its agreement tables), catalog, policies and decisions, agreement tables, a
+    manifest of the exclusions and what they kept and dropped, and a codebook of every file;
+    all at option grain."""
     return Response(study_bundle(session, ex, settings.data_dir), media_type="application/zip",
                     headers={"Content-Disposition": "attachment; filename=study-bundle.zip"})

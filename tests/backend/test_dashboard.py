@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from backend.analysis import MIN_EXPECTED_COUNT, MIN_RESPONDENTS_PER_GROUP, group_test
 from backend.importer import import_run
 from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
@@ -138,12 +139,40 @@ def test_groups_activity_and_training(seeded):
     by_gender = groups["gender"]["reference/maximin-paper"]
     assert by_gender["groups"]["female"]["n"] == 3 * len(default_catalog())
     assert by_gender["chi2_test"] is not None
+    assert by_gender["respondents"] == {"female": 3, "male": 2}
+    assert "fewer than 10 respondents" in by_gender["warning"]  # 3 and 2 people
     activity = client.get("/api/agreement/activity").json()
     assert activity["funnel"]["consented"] == 6 and activity["funnel"]["completed"] == 6
     assert activity["funnel"]["passed_attention"] == 5
     assert sum(t["completed"] for t in activity["timeline"]) == 6
     training = client.get("/api/agreement/training").json()
     assert set(training["table6"]) == {"rawlsian/junction", "dqn/junction"}
+
+
+def test_group_test_warns_at_one_respondent_per_group(app, settings, recorded_runs):
+    with app.state.sessions() as session:
+        for run in recorded_runs:
+            import_run(session, run, settings.replays_dir)
+    add_researcher(settings, EMAIL, PASSWORD)
+    respond(app, "vehicle", gender="female")
+    respond(app, "pedestrian", gender="male")
+    result = researcher(app).get("/api/agreement/groups").json()["groups"]["gender"][
+        "reference/maximin-paper"]
+    assert result["respondents"] == {"female": 1, "male": 1}
+    assert result["chi2_test"] is not None  # computable, and not to be trusted:
+    assert f"fewer than {MIN_RESPONDENTS_PER_GROUP} respondents" in result["warning"]
+    assert f"expected counts below {MIN_EXPECTED_COUNT}" in result["warning"]
+
+
+def test_group_test_warns_only_on_small_samples():
+    large = group_test({"female": (300, 500), "male": (200, 500)}, {"female": 50, "male": 50})
+    assert large.chi2_test is not None and large.warning is None
+    few_people = group_test({"female": (300, 500), "male": (200, 500)},
+                            {"female": 50, "male": MIN_RESPONDENTS_PER_GROUP - 1})
+    assert "male: 9" in few_people.warning and "expected" not in few_people.warning
+    sparse = group_test({"female": (3, 5), "male": (1, 5)})
+    assert sparse.warning.startswith("small sample") and "expected counts" in sparse.warning
+    assert group_test({"female": (3, 5)}).warning is None  # no test, nothing to warn about
 
 
 def test_exports(seeded):
@@ -191,13 +220,20 @@ def test_every_policy_in_a_report_has_a_typed_reference(seeded, settings):
     keyed += [set(s["decisions"]) | set(s["agreement"]) for s in report["scenarios"]]
     assert all(keys <= set(policies) for keys in keyed)
     groups = client.get("/api/agreement/groups").json()
-    assert not find(groups["policies"], kind="pooled")
+    assert set(groups["policies"]) == set(policies)  # pooled too: by their majority decision
     for by_policy in groups["groups"].values():
         assert set(by_policy) == set(groups["policies"])
     training = client.get("/api/agreement/training").json()
-    assert set(training["table6"]) == set(training["curves"]) == set(training["policies"])
-    (rawlsian,) = find(training["policies"], kind="pooled", algo="rawlsian")
-    assert rawlsian["trained_on"] == "junction" and training["table6"][rawlsian["id"]]["runs"] == 1
+    assert set(training["table6"]) == set(training["curves"])
+    assert set(training["curves"]) | set(training["algorithm_curves"]) == set(
+        training["policies"])
+    (rawlsian,) = find(training["policies"], kind="pooled", algo="rawlsian",
+                       trained_on="junction")
+    assert training["table6"][rawlsian["id"]]["runs"] == 1
+    (overall,) = find(training["policies"], kind="pooled", algo="rawlsian", trained_on=None)
+    assert overall["id"] in training["algorithm_curves"] and overall["id"] not in training["curves"]
+    assert overall["id"] == "rawlsian/pooled"  # the same policy as the agreement report's
+    assert training["algorithm_curves"][overall["id"]]["runs"] == 1
 
 
 def test_the_schema_describes_every_dashboard_route(client):
