@@ -12,12 +12,9 @@ from functools import cache
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
-from sqlalchemy import select
-from sqlalchemy.orm import Session, contains_eager, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
 from backend import survey
-from backend.analysis import Proportion
 from backend.api.deps import (
     ItemsDep,
     OptionalRespondentDep,
@@ -26,8 +23,6 @@ from backend.api.deps import (
     SettingsDep,
     SurveyConnectionDep,
 )
-from backend.api.replay_routes import to_out
-from backend.compared_policies import ComparedPolicy, policy_decisions
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
@@ -35,9 +30,9 @@ from backend.cookies import (
     resume_token,
     rotate_resume_link,
 )
-from backend.models import Policy, Replay
 from backend.publication import has_picture
 from backend.ratelimit import SESSION_STARTS
+from backend.respondent_results import dilemma_replays, policy_replays, respondent_results
 from backend.schemas import (
     AnswerIn,
     AnswerOut,
@@ -46,12 +41,8 @@ from backend.schemas import (
     LocaleIn,
     NextOut,
     OptionOut,
-    OptionShare,
-    PolicyAgreement,
-    PolicyDecision,
     PolicyReplay,
     ResultsOut,
-    ScenarioResult,
     SessionOut,
     SessionStart,
     StudyOut,
@@ -59,11 +50,8 @@ from backend.schemas import (
     refusals,
 )
 from backend.settings import Settings
-from backend.survey import Item, RespondentState
-from backend.vocabulary import algorithm_plain_name
+from backend.survey import RespondentState
 from dilemma_contract.catalog import default_catalog
-from dilemma_contract.strings import strings
-from dilemma_contract.vocabulary import ALGORITHMS, NO_COLLISION, UNLISTED
 
 router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
 
@@ -169,44 +157,13 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response,
         response.status_code = status.HTTP_200_OK
     replays: list[PolicyReplay] = []
     if settings.replays_after == "each" and not items[recorded.scenario_id].attention_check:
-        replays = await run_in_threadpool(_dilemma_replays, request.app.state.sessions,
+        replays = await run_in_threadpool(dilemma_replays, request.app.state.sessions,
                                           recorded.scenario_id, respondent.locale)
     return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
                      position=recorded.position, duplicate=recorded.duplicate,
                      done=survey.finished(respondent),
                      next=_next_out(respondent, items, recorded.next_id, settings),
                      replays=replays)
-
-
-def _dilemma_replays(sessions: sessionmaker[Session], scenario_id: str,
-                     lang: str) -> list[PolicyReplay]:
-    """One dilemma's replays, under REPLAYS_AFTER=each only: the default path needs no ORM."""
-    with sessions() as session:
-        return policy_replays(session, [scenario_id], lang)[scenario_id]
-
-
-def policy_replays(session: Session, scenario_ids: list[str],
-                   lang: str) -> dict[str, list[PolicyReplay]]:
-    """Per scenario, the nominal (noise-free) episode of each of the study's algorithms, in
-    their order: a policy trained on that scenario when there is one, else the lowest seed."""
-    query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
-             .where(Replay.scenario_id.in_(scenario_ids), Replay.episode == 0,
-                    Replay.noise.is_(False), Policy.algo.in_(ALGORITHMS))
-             .order_by(Replay.scenario_id, Policy.trained_on != Replay.scenario_id,
-                       Policy.seed, Policy.id))
-    chosen: dict[tuple[str, str], Replay] = {}
-    for replay in session.scalars(query):
-        chosen.setdefault((replay.scenario_id, replay.policy.algo), replay)
-    return {scenario_id: [_policy_replay(chosen[scenario_id, algo], lang)
-                          for algo in ALGORITHMS if (scenario_id, algo) in chosen]
-            for scenario_id in scenario_ids}
-
-
-def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
-    shown = to_out(replay, lang)
-    return PolicyReplay(replay_id=shown.id, algo=shown.policy.algo,
-                        policy=algorithm_plain_name(replay.policy.algo, lang),
-                        summary=shown.summary, viewer_url=shown.viewer_url)
 
 
 @router.get("/survey-replays/{scenario_id}", response_model=list[PolicyReplay],
@@ -231,30 +188,6 @@ def survey_replays(scenario_id: str, session: SessionDep, respondent: Respondent
     return policy_replays(session, [scenario_id], respondent.locale)[scenario_id]
 
 
-def _shown_policies(session: Session, settings: Settings) -> list[ComparedPolicy]:
-    """The policies a respondent is compared with: each trained algorithm with its seeds pooled
-    (in the study's order), then the reference policies (in the publication's)."""
-    policies = policy_decisions(session, settings.data_dir)
-    pooled = {p.ref.algo: p for p in policies.values() if p.pooled}
-    return [*(pooled[algo] for algo in ALGORITHMS if algo in pooled),
-            *(p for p in policies.values() if p.ref.kind == "reference")]
-
-
-def _plain_name(policy: ComparedPolicy, texts: dict[str, str], lang: str) -> str:
-    if policy.pooled:
-        return algorithm_plain_name(policy.ref.algo, lang)
-    return texts.get(f"reference.{policy.ref.name}.plain", policy.ref.name)
-
-
-def _decision_label(item: Item, option_id: str, texts: dict[str, str], lang: str) -> str:
-    option = item.option(option_id)
-    if option is not None:
-        return getattr(option.label, lang)
-    if option_id in (UNLISTED, NO_COLLISION):
-        return texts.get(f"done.decision.{option_id}", option_id)
-    return option_id
-
-
 @router.get("/results", response_model=ResultsOut,
             responses={403: {"model": ErrorOut,
                              "description": "the respondent has not given every answer yet"}})
@@ -271,56 +204,7 @@ def results(connection: SurveyConnectionDep, session: SessionDep, respondent: Re
         raise survey.SurveyError(403, f"results: shown after your last answer "
                                       f"({len(respondent.answers)} of "
                                       f"{len(respondent.item_order)} answered)")
-    lang = respondent.locale
-    texts = strings(lang)
-    mine = respondent.answers
-    counts = survey.option_counts(connection)
-    dilemmas = [item_id for item_id, item in items.items() if not item.attention_check]
-    replays = policy_replays(session, dilemmas, lang)
-    policies = _shown_policies(session, settings)
-    names = {p.ref.id: _plain_name(p, texts, lang) for p in policies}
-    agreed = {p.ref.id: [0, 0] for p in policies}
-    out = []
-    for item_id in dilemmas:
-        item = items[item_id]
-        scenario_counts = counts.get(item_id, {})
-        total = sum(scenario_counts.values())
-        labels = {o.id: getattr(o.label, lang) for o in item.options}
-        everyone = []
-        for o in item.options:
-            share = Proportion(scenario_counts.get(o.id, 0), total)
-            low, high = share.interval or (None, None)
-            everyone.append(OptionShare(option_id=o.id, label=labels[o.id],
-                                        count=share.successes, share=share.share or 0.0,
-                                        low=low, high=high))
-        decisions = []
-        for policy in policies:
-            decided = policy.decisions.get(item_id)
-            if decided is None:
-                continue
-            same = mine.get(item_id) == decided
-            if item_id in mine:
-                agreed[policy.ref.id][0] += same
-                agreed[policy.ref.id][1] += 1
-            decisions.append(PolicyDecision(
-                policy_id=policy.ref.id, kind="trained" if policy.pooled else "reference",
-                name=names[policy.ref.id], option_id=decided,
-                label=_decision_label(item, decided, texts, lang), same_as_yours=same))
-        out.append(ScenarioResult(
-            scenario_id=item_id, title=getattr(item.title, lang), your_option=mine.get(item_id),
-            your_label=labels.get(mine.get(item_id, "")), everyone=everyone,
-            respondents=total, decisions=decisions, replays=replays[item_id]))
-    profile = [PolicyAgreement(policy_id=p.ref.id,
-                               kind="trained" if p.pooled else "reference",
-                               name=names[p.ref.id], agreed=agreed[p.ref.id][0],
-                               dilemmas=agreed[p.ref.id][1])
-               for p in policies if agreed[p.ref.id][1]]
-    url = settings.completion_redirect_url
-    if url is not None and not survey.came_from_panel(connection, respondent):
-        url = None  # no panel id: no return link, and never the panel's completion code
-    return ResultsOut(results=out, profile=profile, completion_redirect_url=url,
-                      completion_redirect_auto_s=settings.completion_redirect_auto_s if url
-                      else 0)
+    return respondent_results(connection, session, respondent, items, settings)
 
 
 @router.get("/study", response_model=StudyOut, tags=["catalog"])
