@@ -7,6 +7,7 @@ import { ApiError, get, post } from "/static/api.js";
 import { explicitLocale, format, locale, setLocale, t } from "/static/i18n.js";
 import { renderLegend } from "/static/legend.js";
 import { createPlayer, stopPlayers } from "/static/player.js";
+import { renderProfile, resultSection } from "/static/results.js";
 import { startPage } from "/static/shell.js";
 
 const params = new URLSearchParams(location.search);
@@ -159,111 +160,6 @@ async function rewatch(scenario) {
   return replays.length ? watch(replays, undefined, scenario) : nextDilemma();
 }
 
-const percent = (x) => Math.round(x * 100);
-// A plain name as it starts a line, and as it reads inside a sentence (English capitalises).
-const capitalised = (name) => name.charAt(0).toUpperCase() + name.slice(1);
-const inSentence = (name) => (locale === "en" ? name.charAt(0).toLowerCase() + name.slice(1) : name);
-
-function element(tag, className, text) {
-  const el = document.createElement(tag);
-  if (className) el.className = className;
-  if (text !== undefined) el.textContent = text;
-  return el;
-}
-
-// Everyone's choices so far: each option's share, its count and its 95% interval, as a list
-// (a table's headers get lost on a phone).
-function shares(row) {
-  const list = element("ul", "shares");
-  for (const share of row.everyone) {
-    const mine = share.option_id === row.your_option;
-    const item = element("li", "share" + (mine ? " mine" : ""));
-    const head = element("div", "share-head");
-    const label = element("span", "share-label", share.label);
-    if (mine) label.append(" ", element("em", "", `(${t("done.mine")})`));
-    head.append(label, element("span", "share-value",
-      format("done.share", { pct: percent(share.share), count: share.count })));
-    const bar = element("div", "share-bar");
-    bar.setAttribute("aria-hidden", "true");
-    const fill = element("span", "bar-fill");
-    fill.style.width = `${percent(share.share)}%`;
-    bar.append(fill);
-    item.append(head, bar);
-    if (share.low !== null && share.high !== null) {
-      const range = element("span", "bar-interval");
-      range.style.left = `${share.low * 100}%`;
-      range.style.width = `${(share.high - share.low) * 100}%`;
-      bar.append(range);
-      item.append(element("p", "interval",
-        format("done.interval", { low: percent(share.low), high: percent(share.high) })));
-    }
-    list.append(item);
-  }
-  return list;
-}
-
-// What each trained car (seeds pooled) and each reference rule decided, beside the choice.
-function decisions(row) {
-  const list = element("ul", "decisions");
-  for (const decision of row.decisions) {
-    const item = element("li", "decision" + (decision.same_as_yours ? " same" : ""));
-    item.dataset.policy = decision.policy_id;
-    item.append(element("span", "who", capitalised(decision.name)), ": ",
-      element("span", "what", decision.label), " — ",
-      element("span", "match", t(decision.same_as_yours ? "done.same" : "done.different")));
-    list.append(item);
-  }
-  return list;
-}
-
-// Played on request: a page of every dilemma's replays would otherwise start a 3D player each.
-function replayItem(replay) {
-  const item = element("li", "replay");
-  const line = element("p", "summary", replay.summary);
-  const button = element("button", "watch", t("done.watch"));
-  button.type = "button";
-  button.setAttribute("aria-label", `${t("done.watch")}: ${replay.summary}`);
-  button.onclick = () => button.replaceWith(createPlayer(replay));
-  item.append(line, button);
-  return item;
-}
-
-// One card per dilemma: the respondent's choice, everyone's so far, what each policy decided,
-// and the trained cars' replays.
-function resultSection(row) {
-  const section = element("section", "result");
-  section.dataset.scenario = row.scenario_id;
-  const title = element("h2", "", row.title);
-  title.id = `result-${row.scenario_id}`;
-  section.setAttribute("aria-labelledby", title.id);
-  const mine = element("p", "yours");
-  mine.append(element("strong", "", `${t("done.yours")}: `), row.your_label ?? "—");
-  section.append(title, mine, element("h3", "", t("done.everyone")),
-    element("p", "respondents", format("done.respondents", { n: row.respondents })), shares(row));
-  if (row.decisions.length) section.append(element("h3", "", t("done.decided")), decisions(row));
-  section.append(element("h3", "", t("done.replays")));
-  if (row.replays.length) {
-    const list = element("ul", "replays");
-    list.append(...row.replays.map(replayItem));
-    section.append(list);
-  } else {
-    section.append(element("p", "", t("done.no_replays")));
-  }
-  return section;
-}
-
-// "You chose as the car trained with the fairness rule did in 5 of 8 dilemmas."
-function profile(rows) {
-  const list = $("profile-list");
-  list.replaceChildren(...rows.map((row) => {
-    const item = element("li", row.kind, format("done.profile.line",
-      { policy: inSentence(row.name), n: row.agreed, total: row.dilemmas }));
-    item.dataset.policy = row.policy_id;
-    return item;
-  }));
-  if (!rows.length) list.append(element("li", "", t("done.profile.none")));
-}
-
 function stopRedirect() {
   clearInterval(redirectTimer);
   redirectTimer = null;
@@ -290,7 +186,7 @@ function panelReturn(url, seconds) {
 
 async function showResults() {
   const data = await get("/api/results");
-  profile(data.profile);
+  renderProfile($("profile-list"), data.profile);
   $("results").replaceChildren(...data.results.map(resultSection));
   const link = await get("/api/session/link").catch((error) => {
     if (error instanceof ApiError) return null;  // no private link: nothing to withdraw with
