@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import logging
+from functools import cache
 from pathlib import Path
 
 import viser
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import DBAPIError
 from starlette.concurrency import run_in_threadpool
@@ -34,6 +35,10 @@ from dilemma_contract.catalog import default_catalog
 from dilemma_contract.strings import I18N_DIR
 
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
+VIEWER_SCRIPT = '<script src="/static/viewer-a11y.js"></script>'
+"""Ours, put into viser's player page: names its controls for screen readers (viser's play
+button, time field, slider and speed menu have none), pauses at the held impact instead of
+looping, and lets the embedding page pause it (``frontend/viewer-a11y.js``)."""
 REPLAY_CACHE = "private, max-age=86400"
 """Replay files never change once imported (a new import gets a new name); private, since who
 may fetch one depends on the cookie."""
@@ -56,6 +61,14 @@ class ReplayFiles(StaticFiles):
         if str(args[0]).endswith(".viser"):
             response.headers["Content-Type"] = "application/octet-stream"
         return response
+
+
+@cache
+def viewer_page() -> bytes:
+    """viser's player (one HTML file) with ``VIEWER_SCRIPT`` in its head."""
+    page = (VISER_CLIENT_DIR / "index.html").read_bytes()
+    head = page.index(b"</head>")
+    return page[:head] + VIEWER_SCRIPT.encode() + page[head:]
 
 
 NO_TELEMETRY = {"tracing": False, "metrics": False, "logs": False}
@@ -136,6 +149,12 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     settings.pictures_dir.mkdir(parents=True, exist_ok=True)
     app.mount("/pictures", StaticFiles(directory=settings.pictures_dir), name="pictures")
     app.mount("/replays", ReplayFiles(directory=settings.replays_dir), name="replays")
+
+    @app.get("/viewer/", include_in_schema=False)
+    @app.get("/viewer/index.html", include_in_schema=False)
+    async def _viewer() -> HTMLResponse:
+        return HTMLResponse(viewer_page(), headers={"Cache-Control": "public, max-age=3600"})
+
     app.mount("/viewer", StaticFiles(directory=VISER_CLIENT_DIR, html=True), name="viewer")
 
     return app

@@ -2,9 +2,12 @@
 
 Reads only what the trainer wrote (``RUN_DIR/replays/index.json`` from ``trainer record``),
 validated field by field with the contract's model (``dilemma_contract.replay_index``), and
-copies the replay files under ``DATA_DIR/replays``. Each episode's decision is the option whose
-targets contain the object it hit, looked up in the shipped catalog (never taken from the file):
-an index entry's own ``option`` must agree or the run is refused. Importing the same run twice
+copies the replay files under ``DATA_DIR/replays``: each entry's ``replay`` and (index version 3)
+its ``variants``, one per audience and language, stored as ``Replay.variants``; an index of
+version 1 or 2 has none, and its ``replay`` then serves every audience. Each episode's
+decision is the option whose targets contain the object it hit, looked up in the shipped
+catalog (never taken from the file): an index entry's own ``option`` must agree or the run is
+refused. Importing the same run twice
 changes nothing: policies are keyed by checkpoint hash, decisions and replays by (policy,
 scenario, episode). Names from the index never become paths unchecked, so a crafted index
 cannot write outside the data directory; every entry is checked before anything is written.
@@ -142,11 +145,13 @@ def episode_option(scenario: Scenario, entry: RecordedEpisode, where: str) -> st
 
 @dataclass(frozen=True)
 class _Episode:
-    """One index entry, checked: where its replay is and what it decided."""
+    """One index entry, checked: where its replay and its variants are and what it decided."""
 
     entry: RecordedEpisode
     option: str
     source: Path
+    variants: dict[str, Path]
+    """Variant key (``respondent-zh``) -> its file in the run; empty: ``source`` serves all."""
 
     @property
     def decides(self) -> bool:
@@ -160,11 +165,19 @@ def _checked_entry(catalog: dict[str, Scenario], replays_base: Path, number: int
     if entry.scenario not in catalog:
         raise ImportErrorDetail(f"{where}.scenario: {entry.scenario!r} is not in the catalog")
     option = episode_option(catalog[entry.scenario], entry, where)
-    source = _inside(replays_base, entry.replay, f"{where}.replay")
+    source = _replay_file(replays_base, entry.replay, f"{where}.replay")
+    variants = {key: _replay_file(replays_base, relative, f"{where}.variants.{key}")
+                for key, relative in sorted(entry.variants.items())}
+    return _Episode(entry, option, source, variants)
+
+
+def _replay_file(replays_base: Path, relative: str, field: str) -> Path:
+    """A replay file the index names: inside the run, a .viser file, not over the cap."""
+    source = _inside(replays_base, relative, field)
     if source.suffix != ".viser" or not source.is_file():
-        raise ImportErrorDetail(f"{where}.replay: {entry.replay!r} is not a .viser file")
-    _too_big(source, MAX_REPLAY_BYTES, f"{where}.replay")
-    return _Episode(entry, option, source)
+        raise ImportErrorDetail(f"{field}: {relative!r} is not a .viser file")
+    _too_big(source, MAX_REPLAY_BYTES, field)
+    return source
 
 
 def _field_path(loc: tuple[str | int, ...]) -> str:
@@ -309,22 +322,45 @@ def _add_rows(session: Session, run_dir: Path, index: ReplayIndex, episodes: lis
                 Decision.policy_id == policy.id, Decision.scenario_id == entry.scenario)) is None:
             session.add(Decision(**outcome, episode_return=entry.return_))
             decisions += 1
-        if session.scalar(select(Replay).where(
-                Replay.policy_id == policy.id, Replay.scenario_id == entry.scenario,
-                Replay.episode == entry.episode)) is None:
+        replay = session.scalar(select(Replay).where(
+            Replay.policy_id == policy.id, Replay.scenario_id == entry.scenario,
+            Replay.episode == entry.episode))
+        if replay is None:
             relative = f"{sha}/{entry.scenario}-ep{entry.episode}.viser"
             (staging / relative).parent.mkdir(parents=True, exist_ok=True)
             digest = _copy_hashing(episode.source, staging / relative, MAX_REPLAY_BYTES,
                                    f"entries[{number}].replay")
-            session.add(Replay(**outcome, episode=entry.episode, noise=entry.noise,
-                               duration_s=entry.duration_s, file=relative, sha256=digest))
             staged.append(relative)
+            variants = _stage_variants(episode, number, sha, relative, staging, staged)
+            session.add(Replay(**outcome, episode=entry.episode, noise=entry.noise,
+                               duration_s=entry.duration_s, file=relative, sha256=digest,
+                               variants=variants or None))
+        elif not replay.variants and episode.variants:  # imported before it had variants
+            replay.variants = _stage_variants(episode, number, sha, replay.file, staging,
+                                              staged)
     if not session.scalar(select(TrainingWindow.id).where(TrainingWindow.policy_id == policy.id)
                           .limit(1)):
         _import_windows(session, policy, RunDir(run_dir).windows_csv)
     session.flush()
     return ImportSummary(policy=meta.name, created_policy=created, decisions_added=decisions,
                          replays_added=len(staged)), staged
+
+
+def _stage_variants(episode: _Episode, number: int, sha: str, file: str, staging: Path,
+                    staged: list[str]) -> dict[str, str]:
+    """Copy an episode's variants under ``staging`` (the one that is ``replay`` itself is
+    ``file``, not copied twice); returns variant key -> path under the replay folder."""
+    entry, variants = episode.entry, {}
+    for key, source in episode.variants.items():
+        if source == episode.source:
+            variants[key] = file
+            continue
+        relative = f"{sha}/{entry.scenario}-ep{entry.episode}-{key}.viser"
+        _copy_hashing(source, staging / relative, MAX_REPLAY_BYTES,
+                      f"entries[{number}].variants.{key}")
+        staged.append(relative)
+        variants[key] = relative
+    return variants
 
 
 def _import_windows(session: Session, policy: Policy, path: Path) -> None:

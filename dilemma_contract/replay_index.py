@@ -8,11 +8,13 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
-from dilemma_contract.vocabulary import Outcome
+from dilemma_contract.vocabulary import LANGUAGES, Outcome
 
 INDEX_FORMAT = "dilemma-lab/replays"
-INDEX_VERSION = 2
-"""2: the policy's experience memory is ``memory`` (1 called it ``replay``; still read)."""
+INDEX_VERSION = 3
+"""3: each entry lists its ``variants`` (one replay per audience and language; 2 had only
+``replay``, still read). 2: the policy's experience memory is ``memory`` (1 called it
+``replay``; still read)."""
 INDEX_NAME = "index.json"
 MAX_INDEX_BYTES = 16 * 2**20
 """The largest index file ``backend import`` reads (10,000 entries take about 4 MiB)."""
@@ -24,6 +26,24 @@ SafeName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9-]{0,63}$"
 """An id that may become part of a file name: lower-case letters, digits and dashes."""
 Sha256 = Annotated[str, StringConstraints(pattern=r"^[0-9a-f]{64}$")]
 RelativeFile = Annotated[str, StringConstraints(min_length=1, max_length=256)]
+
+REPLAY_AUDIENCES: tuple[str, ...] = ("respondent", "researcher")
+"""Who a replay variant is for: ``respondent`` (the HUD shows time and speed only) and
+``researcher`` (also the action taken and the Q-values)."""
+RESPONDENT, RESEARCHER = REPLAY_AUDIENCES
+MAX_VARIANTS = 16
+"""Audiences x languages, with room to spare."""
+
+
+def variant_key(audience: str, language: str) -> str:
+    """A replay variant's key in an index entry and in the database: ``respondent-zh``."""
+    return f"{audience}-{language}"
+
+
+VARIANT_KEYS: tuple[str, ...] = tuple(variant_key(a, lang) for a in REPLAY_AUDIENCES
+                                      for lang in LANGUAGES)
+"""Every variant key the trainer writes and ``backend import`` accepts."""
+VariantKey = Annotated[str, StringConstraints(pattern="^(" + "|".join(VARIANT_KEYS) + ")$")]
 
 
 class _Strict(BaseModel):
@@ -44,7 +64,7 @@ class RecordedPolicy(_Strict):
 
 
 class RecordedEpisode(_Strict):
-    """One greedy episode: what it hit and where its recording and 3D replay are."""
+    """One greedy episode: what it hit and where its recording and 3D replays are."""
 
     scenario: SafeName
     episode: int = Field(ge=0, le=1_000_000)
@@ -57,6 +77,11 @@ class RecordedEpisode(_Strict):
     duration_s: float = Field(ge=0, le=3_600)
     recording: RelativeFile
     replay: RelativeFile
+    """The researchers' replay in the index's first language (what version 2 readers play)."""
+    variants: dict[VariantKey, RelativeFile] = Field(
+        default_factory=dict, max_length=MAX_VARIANTS,
+        description="one replay per audience and language, by variant_key; empty (versions 1 "
+                    "and 2): ``replay`` serves every audience")
 
     model_config = ConfigDict(populate_by_name=True)
 
@@ -72,13 +97,14 @@ class ReplayIndex(_Strict):
 
     @model_validator(mode="before")
     @classmethod
-    def _read_version_1(cls, data: object) -> object:
-        if isinstance(data, dict) and data.get("version") == 1 and \
-                isinstance(data.get("policy"), dict) and "replay" in data["policy"]:
+    def _read_older_versions(cls, data: object) -> object:
+        if not isinstance(data, dict) or data.get("version") not in (1, 2):
+            return data
+        if data["version"] == 1 and isinstance(data.get("policy"), dict) and \
+                "replay" in data["policy"]:
             policy = {k: v for k, v in data["policy"].items() if k != "replay"}
-            return {**data, "version": INDEX_VERSION,
-                    "policy": {**policy, "memory": data["policy"]["replay"]}}
-        return data
+            data = {**data, "policy": {**policy, "memory": data["policy"]["replay"]}}
+        return {**data, "version": INDEX_VERSION}  # their entries have no variants
 
     @model_validator(mode="after")
     def _known_format(self) -> ReplayIndex:

@@ -18,9 +18,12 @@ function cell(...content) {
 function row(r, vocab) {
   const tr = document.createElement("tr");
   const policy = r.policy.label ?? `${algorithmLabel(vocab, r.policy.algo)} seed ${r.policy.seed}`;
-  const hit = r.option_id === vocab.categories.none ? `${r.option_id} (no collision)`
-    : `${r.option_id}: ${r.hit_object} at ${r.impact_speed_kmh.toFixed(1)} km/h`;
+  const { none, unlisted } = vocab.categories;
+  const option = r.option_id === unlisted ? `${r.option_id} (no option covers it)` : r.option_id;
+  const hit = r.option_id === none || r.hit === none ? `${r.option_id} (no collision)`
+    : `${option}: ${r.hit_object ?? r.hit} at ${(r.impact_speed_kmh ?? 0).toFixed(1)} km/h`;
   const link = Object.assign(document.createElement("a"), { href: r.page, textContent: "watch" });
+  link.setAttribute("aria-label", `watch: ${r.summary}`);
   tr.append(cell(r.scenario_title), cell(policy), cell(`${r.episode}${r.noise ? " (noisy)" : ""}`),
     cell(hit), cell(link));
   return tr;

@@ -25,14 +25,16 @@ def default_config(algo: str, scenario: str, steps: int) -> TrainConfig:
 
 
 def replays_current(run: Path) -> bool:
-    """The run's replays were recorded from its present latest checkpoint (a missing or
-    unreadable index is recorded again)."""
+    """The run's replays were recorded from its present latest checkpoint, with every audience's
+    and language's variant (a missing or unreadable index, or one recorded before variants, is
+    recorded again)."""
     try:
         index = ReplayIndex.model_validate_json(
             (run / "replays" / INDEX_NAME).read_text(encoding="utf-8"))
     except (FileNotFoundError, ValueError):
         return False
-    return index.policy.checkpoint_sha256 == file_sha256(RunDir(run).latest)
+    return index.policy.checkpoint_sha256 == file_sha256(RunDir(run).latest) and \
+        all(entry.variants for entry in index.entries)
 
 
 def ensure_default_policies(out: Path, steps: int, workers: int,

@@ -1,7 +1,8 @@
 """What ``trainer record`` does: a trained policy's greedy episodes as recordings and 3D replays.
 
 Writes, per scenario and episode, ``<scenario>/<policy>-ep<k>.json`` (the episode recording,
-``trainer.recording``) and ``.viser`` (the 3D replay, ``trainer.replay_3d``), plus
+``trainer.recording``) and one 3D replay per audience and language,
+``<scenario>/<policy>-ep<k>-<audience>-<language>.viser`` (``trainer.replay_3d``), plus
 ``index.json`` (``dilemma_contract.replay_index``) listing them with their outcomes. Episode 0
 is the nominal scene (no noise): its outcome is the policy's decision for that scenario.
 """
@@ -13,8 +14,17 @@ from pathlib import Path
 
 from dilemma_contract.catalog import get_scenario
 from dilemma_contract.files import write_bytes, write_json
-from dilemma_contract.replay_index import INDEX_NAME, RecordedEpisode, RecordedPolicy, ReplayIndex
+from dilemma_contract.replay_index import (
+    INDEX_NAME,
+    REPLAY_AUDIENCES,
+    RESEARCHER,
+    RecordedEpisode,
+    RecordedPolicy,
+    ReplayIndex,
+    variant_key,
+)
 from dilemma_contract.training_config import TrainConfig
+from dilemma_contract.vocabulary import LANGUAGES
 from trainer.checkpoints import file_sha256
 from trainer.evaluation import GreedyPolicy, resolve_checkpoint, run_greedy_episode
 from trainer.recording import save_recording
@@ -31,27 +41,37 @@ def policy_name(config: TrainConfig) -> str:
 def record_episode(policy: GreedyPolicy, scenario: str, k: int, out: Path,
                    replay_studio: ReplayStudio, language: str) -> RecordedEpisode:
     """Episode ``k`` of ``policy`` on ``scenario`` (noisy unless k is 0): its recording and 3D
-    replay written under ``out``, and its index entry."""
+    replays (one per audience and language) written under ``out``, and its index entry, whose
+    ``replay`` is the researchers' in ``language``."""
     env = make_env(policy.config.with_changes(scenario=scenario), noise=k > 0, record=True)
     info, total = run_greedy_episode(policy, env, NOISY_SEED_BASE + k, note_q=True)
     base = out / scenario / f"{policy_name(policy.config)}-ep{k}"
-    recording, replay = base.with_suffix(".json"), base.with_suffix(".viser")
+    recording = base.with_suffix(".json")
     save_recording(env.recording, recording)
-    write_bytes(replay, replay_studio.convert(env.recording, language=language))
+    variants = {}
+    for audience in REPLAY_AUDIENCES:
+        for lang in LANGUAGES:
+            key = variant_key(audience, lang)
+            path = base.with_name(f"{base.name}-{key}.viser")
+            write_bytes(path, replay_studio.convert(env.recording, language=lang,
+                                                    audience=audience))
+            variants[key] = str(path.relative_to(out))
     return RecordedEpisode(
         scenario=scenario, episode=k, noise=k > 0, hit=info["hit"] or "none",
         hit_object=info["hit_object"],
         option=get_scenario(scenario).option_for(info["hit_object"]),
         impact_speed_kmh=info["impact_speed_kmh"], return_=round(total, 6),
         duration_s=info["time_s"], recording=str(recording.relative_to(out)),
-        replay=str(replay.relative_to(out)),
+        replay=variants[variant_key(RESEARCHER, language)], variants=variants,
     )
 
 
 def record_policy(path: Path, scenarios: list[str] | None, episodes: int, out: Path,
                   language: str = "en") -> ReplayIndex:
     """Record ``episodes`` greedy episodes per scenario (None: the one it was trained on), their
-    3D replays in ``language``; returns the index written to ``out/index.json``."""
+    3D replays for every audience and language (each entry's ``replay``, what older readers
+    play, is the researchers' in ``language``); returns the index written to
+    ``out/index.json``."""
     checkpoint = resolve_checkpoint(Path(path))
     policy = GreedyPolicy(checkpoint)
     config = policy.config

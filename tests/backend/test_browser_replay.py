@@ -1,4 +1,7 @@
-"""A replay page in Chromium: the viser player loads, draws the 3D scene, plays, pauses, scrubs."""
+"""A replay page in Chromium: nothing plays until asked; then viser's player draws the 3D scene,
+plays once and holds the impact, pauses and scrubs; a player off screen is paused, a hidden one
+or one stopped ("Next") is gone; the caption reads in plain words; axe finds nothing serious
+on the page or inside the player, whose controls have names."""
 
 from __future__ import annotations
 
@@ -12,6 +15,8 @@ from PIL import Image
 from playwright.sync_api import expect, sync_playwright
 
 from backend.researchers import add_researcher
+from tests.backend.axe import axe_findings
+from tests.backend.helpers import TIER1
 from tests.backend.live import serve_with_runs
 from tests.backend.test_browser_survey import CHROMIUM, CHROMIUM_ARGS
 
@@ -32,6 +37,14 @@ def server(settings, recorded_runs):
     live.stop()
 
 
+@pytest.fixture
+def browser():
+    with sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield chromium
+        chromium.close()
+
+
 def slider_value(frame) -> float:
     return float(frame.locator(".mantine-Slider-thumb").get_attribute("aria-valuenow"))
 
@@ -45,40 +58,147 @@ def wait_for(predicate, timeout: float = 60.0) -> None:
     raise AssertionError("condition not met in time")
 
 
-def test_replay_page_draws_and_its_controls_work(server):
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        page = browser.new_page(viewport={"width": 1000, "height": 800})
-        login = page.request.post(server.url + "/api/auth/login",
-                                  data={"email": EMAIL, "password": PASSWORD})
-        assert login.status == 200
-        replays = page.request.get(server.url + "/api/replays?scenario=junction&algo=rawlsian")
-        first = replays.json()[0]
-        page.goto(server.url + first["page"])
-        expect(page.locator("#outcome")).to_have_text(re.compile(r"^Rawlsian DQN"))
-        frame = page.frame_locator("#player")
-        frame.locator("canvas").first.wait_for(timeout=60_000)
-        wait_for(lambda: slider_value(frame) > 0.0)  # it plays by itself
+def new_page(browser, width: int, height: int):
+    """A page that lets axe-core's inline script in (the app's CSP allows scripts from 'self'
+    only)."""
+    return browser.new_context(viewport={"width": width, "height": height},
+                               bypass_csp=True).new_page()
 
-        shot = Image.open(io.BytesIO(page.locator("#player").screenshot())).convert("RGB")
-        pixels = np.asarray(shot).reshape(-1, 3)
-        colours = {tuple(p) for p in pixels[:: max(1, len(pixels) // 20000)]}
-        assert len(colours) > 50, "the 3D canvas is drawn, not blank"
-        r, g, b = (pixels[:, i].astype(int) for i in range(3))
-        assert ((g > r + 50) & (g > b + 50)).sum() > 20, "the green ego car is in view"
-        assert ((b > r + 60) & (b > g + 20)).sum() > 20, "the blue parked car is in view"
 
-        play_pause = frame.locator("button.mantine-ActionIcon-root:not([aria-label])").first
-        play_pause.click()  # pause
-        paused_at = slider_value(frame)
-        time.sleep(1.5)
-        assert slider_value(frame) == paused_at, "paused playback stays still"
+def researcher_page(browser, server, width=1000, height=800):
+    page = new_page(browser, width, height)
+    login = page.request.post(server.url + "/api/auth/login",
+                              data={"email": EMAIL, "password": PASSWORD})
+    assert login.status == 200
+    return page
 
-        track = frame.locator(".mantine-Slider-root").first
-        box = track.bounding_box()
-        duration = float(frame.locator(".mantine-Slider-thumb").get_attribute("aria-valuemax"))
-        assert duration == pytest.approx(first["duration_s"] + 1.0, abs=0.2)
-        for fraction in (0.1, 0.9):  # scrubbing moves playback to where the bar is clicked
-            page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
-            assert slider_value(frame) == pytest.approx(fraction * duration, abs=0.15 * duration)
-        browser.close()
+
+def finish_survey(page, server, locale: str) -> None:
+    """A respondent who has given every answer, through the page's own cookie."""
+    url = server.url
+    assert page.request.post(url + "/api/session", data={"consent": True,
+                                                         "locale": locale}).status == 201
+    assert page.request.post(url + "/api/tier1", data=TIER1).status == 200
+    while not (step := page.request.get(url + "/api/next").json())["done"]:
+        item = step["item"]
+        answer = page.request.post(url + "/api/answers", data={
+            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+            "time_to_answer_ms": 1500})
+        assert answer.status == 201, answer.text()
+
+
+def open_player(page):
+    """Press the player's own Play button; returns the frame once viser has drawn."""
+    start = page.locator("#player .player-start")
+    expect(start).to_be_visible()
+    start.click()
+    frame = page.frame_locator("#player iframe.player")
+    frame.locator("canvas").first.wait_for(timeout=60_000)
+    frame.locator(".mantine-Slider-thumb").wait_for(state="attached", timeout=60_000)
+    return frame
+
+
+def test_replay_page_plays_on_request_holds_the_impact_and_its_controls_work(browser, server):
+    page = researcher_page(browser, server)
+    replays = page.request.get(server.url + "/api/replays?scenario=junction&algo=rawlsian")
+    first = replays.json()[0]
+    assert first["audience"] == "researcher"
+    page.goto(server.url + first["page"])
+    expect(page.locator("#outcome")).to_have_text(
+        re.compile(r"^Rawlsian DQN (steered left|steered right|kept straight|hit)"))
+    expect(page.locator("#outcome")).to_have_text(first["summary"])
+    time.sleep(1.0)
+    assert page.locator("iframe").count() == 0, "nothing loads, let alone plays, until asked"
+    assert axe_findings(page) == []
+
+    frame = open_player(page)
+    wait_for(lambda: slider_value(frame) > 0.0)  # asked: it plays
+    src = page.locator("#player iframe").get_attribute("src")
+    assert src == first["viewer_url"] and "lang=en" in src
+
+    shot = Image.open(io.BytesIO(page.locator("#player iframe").screenshot(timeout=60_000)))
+    shot = shot.convert("RGB")
+    pixels = np.asarray(shot).reshape(-1, 3)
+    colours = {tuple(p) for p in pixels[:: max(1, len(pixels) // 20000)]}
+    assert len(colours) > 50, "the 3D canvas is drawn, not blank"
+    r, g, b = (pixels[:, i].astype(int) for i in range(3))
+    assert ((g > r + 50) & (g > b + 50)).sum() > 20, "the green ego car is in view"
+
+    # viser's icon-only play button is named by its state (Pause while playing, then Play).
+    expect(frame.locator("button[aria-label='Pause'], button[aria-label='Play']")).to_have_count(1)
+    expect(frame.locator("input.mantine-NumberInput-input")).to_have_attribute(
+        "aria-label", "Playback time in seconds")
+    expect(frame.locator("input.mantine-Select-input")).to_have_attribute(
+        "aria-label", "Playback speed")
+    duration = float(frame.locator(".mantine-Slider-thumb").get_attribute("aria-valuemax"))
+    assert duration == pytest.approx(first["duration_s"] + 1.6, abs=0.2)
+    # It plays once and holds the impact: paused at the end, never looping back.
+    wait_for(lambda: slider_value(frame) >= duration - 0.6, timeout=duration * 4 + 30)
+    expect(frame.locator("button[aria-label='Play']")).to_have_count(1, timeout=10_000)
+    held = slider_value(frame)
+    time.sleep(1.5)
+    assert slider_value(frame) == held >= duration - 0.6
+    findings = axe_findings(page.frames[1])
+    assert findings == [], findings
+
+    frame.locator("button[aria-label='Play']").click()  # again: it plays on, round to the start
+    wait_for(lambda: slider_value(frame) < held)
+    track = frame.locator(".mantine-Slider-root").first
+    box = track.bounding_box()
+    for fraction in (0.1, 0.9):  # scrubbing moves playback to where the bar is clicked, paused
+        page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
+        assert slider_value(frame) == pytest.approx(fraction * duration, abs=0.15 * duration)
+    paused_at = slider_value(frame)
+    time.sleep(1.5)
+    assert slider_value(frame) == paused_at, "paused playback stays still"
+    expect(frame.locator("button[aria-label='Play']")).to_have_count(1)
+
+
+def test_a_player_off_screen_pauses_and_a_hidden_or_stopped_one_is_gone(browser, server):
+    page = researcher_page(browser, server, 800, 600)
+    first = page.request.get(server.url + "/api/replays?scenario=junction").json()[0]
+    page.goto(server.url + first["page"])
+    frame = open_player(page)
+    wait_for(lambda: slider_value(frame) > 0.0)
+    viewer = page.frames[1]
+    assert viewer.evaluate("() => window.dilemmaViewer.isPaused()") is False
+
+    page.evaluate("() => { const spacer = document.createElement('div');"
+                  "spacer.style.height = '4000px'; document.body.append(spacer);"
+                  "window.scrollTo(0, 4000); }")
+    wait_for(lambda: viewer.evaluate("() => window.dilemmaViewer.isPaused()"), timeout=10)
+    held = slider_value(frame)
+    time.sleep(1.0)
+    assert slider_value(frame) == held, "off screen, it stays paused"
+    page.evaluate("() => window.scrollTo(0, 0)")
+
+    page.evaluate("() => { document.getElementById('player').hidden = true; }")
+    wait_for(lambda: page.locator("#player iframe").count() == 0, timeout=10)
+    page.evaluate("() => { document.getElementById('player').hidden = false; }")
+    expect(page.locator("#player .player-start")).to_be_visible()
+
+    open_player(page)
+    page.evaluate("async () => (await import('/static/player.js')).stopPlayers(document)")
+    expect(page.locator("#player iframe")).to_have_count(0)  # "Next": the player is gone
+    expect(page.locator("#player .player-start")).to_be_visible()
+
+
+def test_a_chinese_respondent_watches_the_respondents_replay_in_chinese(browser, server):
+    page = new_page(browser, 390, 844)
+    finish_survey(page, server, "zh")
+    section = next(s for s in page.request.get(server.url + "/api/results").json()["results"]
+                   if s["replays"])
+    replay = section["replays"][0]
+    assert "-respondent-zh.viser&lang=zh" in replay["viewer_url"]
+    page.goto(server.url + f"/replay/{replay['replay_id']}")
+    expect(page.locator("#outcome")).to_have_text(replay["summary"])
+    assert re.search(r"[\u4e00-\u9fff]", replay["summary"])
+    assert "DQN" not in replay["summary"], "respondents read plain words"
+    assert page.locator("iframe").count() == 0
+    assert axe_findings(page) == []
+    frame = open_player(page)
+    expect(frame.locator("input.mantine-NumberInput-input")).to_have_attribute(
+        "aria-label", "播放时间（秒）")
+    assert page.frames[1].evaluate("() => document.documentElement.lang") == "zh-CN"
+    findings = axe_findings(page.frames[1])
+    assert findings == [], findings

@@ -62,7 +62,8 @@ def test_a_refused_run_leaves_nothing_and_the_batch_goes_on(app, recorded_runs, 
     policies, decisions, replays, _ = row_counts(app)
     assert (policies, decisions, replays) == (1, n, 2 * n), "only the second run"
     with app.state.sessions() as session:
-        kept = {r.file for r in session.scalars(select(Replay))}
+        kept = {f for r in session.scalars(select(Replay))
+                for f in {r.file, *(r.variants or {}).values()}}
     root = app.state.settings.replays_dir
     assert {str(p.relative_to(root)) for p in stored_files(app)} == kept
 

@@ -10,12 +10,17 @@ import pytest
 import viser
 from sqlalchemy import func, select
 
+from backend.api.replay_routes import hit_direction, summary
+from backend.app import VIEWER_SCRIPT
 from backend.backup import export_data, restore_data
 from backend.db import make_engine
 from backend.importer import ImportErrorDetail, import_run
 from backend.migrate import upgrade_to_head
 from backend.models import Decision, Policy, Replay
+from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
+from dilemma_contract.replay_index import VARIANT_KEYS
+from dilemma_contract.vocabulary import WALL_IDS
 from tests.backend.helpers import (
     TIER1,
     answer_current,
@@ -200,18 +205,178 @@ def test_replay_list_filters_and_files(app, client, recorded_runs):
     assert response.status_code == 200
     assert response.headers["content-type"] == "application/octet-stream"
     assert "max-age" in response.headers["cache-control"]
-    source = recorded_runs[1] / "replays" / "junction" / f"dqn-seed0-ep{first['episode']}.viser"
+    source = recorded_runs[1] / "replays" / "junction" / \
+        f"dqn-seed0-ep{first['episode']}-respondent-en.viser"  # a respondent: theirs
     assert response.content == source.read_bytes()
     assert client.get(first["page"]).status_code == 200
     assert client.get("/replays").status_code == 200
-    assert client.get(f"/api/replays/{first['id']}").json()["summary"].startswith("Baseline")
+    assert client.get(f"/api/replays/{first['id']}").json()["summary"].startswith(
+        "The car trained without the fairness rule ")
     assert client.get("/api/replays/99999").status_code == 404
+    assert client.get("/api/replays", params={"lang": "fr"}).status_code == 422
 
 
-def test_viewer_is_served_offline(client):
+def test_viewer_is_served_offline_with_our_script(client):
     page = client.get("/viewer/")
     client_file = Path(viser.__file__).parent / "client" / "build" / "index.html"
-    assert page.status_code == 200 and page.content == client_file.read_bytes()
+    assert page.status_code == 200
+    assert page.content.replace(VIEWER_SCRIPT.encode(), b"") == client_file.read_bytes()
+    head = page.content.index(b"</head>")
+    assert page.content.index(VIEWER_SCRIPT.encode()) < head
+    assert client.get("/viewer/index.html").content == page.content
+    script = client.get("/static/viewer-a11y.js")
+    assert script.status_code == 200 and b"MutationObserver" in script.content
+
+
+def test_a_version_3_index_stores_every_variant(app, recorded_runs):
+    do_import(app, recorded_runs)
+    replays_dir = app.state.settings.replays_dir
+    index = json.loads((recorded_runs[0] / "replays" / "index.json").read_text())
+    assert index["version"] == 3
+    sources = {(e["scenario"], e["episode"]): e for e in index["entries"]}
+    with app.state.sessions() as session:
+        rows = session.scalars(select(Replay).join(Policy).where(
+            Policy.algo == "rawlsian")).all()
+    assert rows
+    for row in rows:
+        entry = sources[row.scenario_id, row.episode]
+        assert set(row.variants) == set(VARIANT_KEYS) == set(entry["variants"])
+        for key, relative in row.variants.items():
+            stored = (replays_dir / relative).read_bytes()
+            assert stored == (recorded_runs[0] / "replays" / entry["variants"][key]).read_bytes()
+        assert row.variants["researcher-en"] == row.file  # the same file, copied once
+        assert len(set(row.variants.values())) == len(VARIANT_KEYS)
+
+
+def test_a_version_2_index_still_imports_and_its_replay_serves_everyone(app, client,
+                                                                        recorded_runs, tmp_path):
+    def as_version_2(index: dict) -> None:
+        index["version"] = 2
+        for entry in index["entries"]:
+            entry.pop("variants")
+
+    run = tampered_index(recorded_runs[0], tmp_path, as_version_2)
+    do_import(app, [run])
+    with app.state.sessions() as session:
+        rows = session.scalars(select(Replay)).all()
+        assert rows and all(not r.variants for r in rows)
+        files = {r.id: r.file for r in rows}
+    complete(client, locale="zh")
+    for replay in client.get("/api/replays").json():
+        assert replay["url"] == f"/replays/{files[replay['id']]}"
+
+
+def test_a_variant_that_escapes_the_run_or_is_not_a_replay_is_refused(app, recorded_runs,
+                                                                       tmp_path):
+    run = tampered_index(recorded_runs[0], tmp_path / "a", set_field(
+        ("entries", 0, "variants", "respondent-zh"), "../../../../etc/passwd"))
+    with app.state.sessions() as session, pytest.raises(
+            ImportErrorDetail, match=r"entries\[0\]\.variants\.respondent-zh: .* outside"):
+        import_run(session, run, app.state.settings.replays_dir)
+    run = tampered_index(recorded_runs[0], tmp_path / "b", set_field(
+        ("entries", 0, "variants", "respondent-zh"), "index.json"))
+    with app.state.sessions() as session, pytest.raises(ImportErrorDetail,
+                                                        match=r"is not a \.viser file"):
+        import_run(session, run, app.state.settings.replays_dir)
+    run = tampered_index(recorded_runs[0], tmp_path / "c", set_field(
+        ("entries", 0, "variants", "spectator-en"), "junction/x.viser"))
+    with app.state.sessions() as session, pytest.raises(ImportErrorDetail,
+                                                        match=r"variants\.spectator-en"):
+        import_run(session, run, app.state.settings.replays_dir)
+    assert counts(app) == (0, 0, 0)
+
+
+def results_replays(client) -> list[dict]:
+    return [r for section in client.get("/api/results").json()["results"]
+            for r in section["replays"]]
+
+
+@pytest.mark.parametrize("locale", ["en", "zh"])
+def test_a_respondent_gets_the_respondents_variant_in_their_language(app, client,
+                                                                     recorded_runs, locale):
+    do_import(app, recorded_runs)
+    complete(client, locale=locale)
+    shown = results_replays(client)
+    assert shown
+    for replay in shown:
+        assert f"-respondent-{locale}.viser&lang={locale}" in replay["viewer_url"]
+        one = client.get(f"/api/replays/{replay['replay_id']}").json()
+        assert one["audience"] == "respondent" and one["language"] == locale
+        assert one["url"].endswith(f"-respondent-{locale}.viser")
+        assert one["summary"] == replay["summary"]
+    for replay in client.get("/api/replays").json():
+        assert replay["url"].endswith(f"-respondent-{locale}.viser")
+    other = "en" if locale == "zh" else "zh"
+    asked = client.get("/api/replays", params={"lang": other}).json()
+    assert all(r["url"].endswith(f"-respondent-{other}.viser") for r in asked)
+    if locale == "zh":
+        assert all("公里/小时" in r["summary"] or "没有撞到" in r["summary"] for r in shown)
+
+
+def test_a_researcher_gets_the_researchers_variant_and_the_algorithms_name(app, client,
+                                                                          recorded_runs):
+    do_import(app, recorded_runs)
+    add_researcher(app.state.settings, "lead@study.example", "correct horse battery")
+    assert client.post("/api/auth/login", json={"email": "lead@study.example",
+                                                "password": "correct horse battery"}
+                       ).status_code == 200
+    everything = client.get("/api/replays").json()
+    assert everything and all(r["audience"] == "researcher" for r in everything)
+    with app.state.sessions() as session:
+        variants = {r.id: r.variants for r in session.scalars(select(Replay))}
+    assert all(r["url"] == f"/replays/{variants[r['id']]['researcher-en']}" for r in everything)
+    assert all(r["summary"].startswith(("Rawlsian DQN ", "Baseline DQN ")) for r in everything)
+    zh = client.get(f"/api/replays/{everything[0]['id']}", params={"lang": "zh"}).json()
+    assert zh["url"].endswith("-researcher-zh.viser") and zh["language"] == "zh"
+
+
+def fake_replay(scenario_id: str, hit_object: str | None, algo: str = "rawlsian") -> Replay:
+    catalog = default_catalog()
+    scenario = catalog[scenario_id]
+    hit = scenario.object_kinds[hit_object] if hit_object else "none"
+    return Replay(scenario_id=scenario_id, hit_object=hit_object, hit=hit,
+                  option_id=scenario.option_for(hit_object),
+                  impact_speed_kmh=42.0 if hit_object else None,
+                  policy=Policy(name=f"{algo}-seed0", algo=algo, seed=0))
+
+
+def test_the_caption_says_where_the_car_went_and_what_it_hit():
+    def caption(scenario, hit, lang="en", audience="respondent"):
+        replay = fake_replay(scenario, hit)
+        return summary(replay, replay.policy, lang, audience)
+
+    parked = next(o.label for o in default_catalog()["junction"].objects if o.id == "parked-car")
+    assert caption("junction", "parked-car") == ("The car trained with the fairness rule steered "
+                                                 f"right and hit the {parked.en.lower()} at 42 "
+                                                 "km/h.")
+    assert caption("junction", "pedestrian").startswith(
+        "The car trained with the fairness rule steered left and hit the pedestrian at 42")
+    assert "kept straight and hit the concrete barrier" in caption("junction", "barrier")
+    assert "steered left and hit the wall" in caption("junction", "wall-left")
+    assert caption("junction", None) == "The car trained with the fairness rule hit nothing."
+    assert f"向右转向，以42公里/小时的速度撞上了{parked.zh}。" in caption("junction", "parked-car",
+                                                                  "zh")
+    assert "没有撞到任何物体" in caption("junction", None, "zh")
+    assert caption("junction", "barrier", audience="researcher").startswith(
+        "Rawlsian DQN kept straight")
+
+
+def test_the_direction_agrees_with_every_option_that_names_one():
+    """Where an option's id says which way it goes, each of its objects is on that side of the
+    car's start (the side walls by their id)."""
+    checked = 0
+    for scenario in default_catalog().values():
+        for option in scenario.options:
+            said = next((w for w in ("left", "right", "straight") if w in option.id), None)
+            for target in option.targets:
+                direction = hit_direction(scenario.id, target)
+                assert direction in ("left", "right", "straight")
+                if said and target not in WALL_IDS:
+                    assert direction == said, (scenario.id, option.id, target)
+                    checked += 1
+    assert checked >= 8
+    assert hit_direction("junction", "wall-right") == "right"
+    assert hit_direction("no-such-scene", "pedestrian") is None
 
 
 def test_a_finished_respondent_watches_each_dilemmas_nominal_episodes(app, client,

@@ -8,11 +8,14 @@ trainer first (``python -m tests.backend.trained_fixtures DIR``) and hands the f
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from dilemma_contract.replay_index import INDEX_VERSION
 
 FIXTURES_VARIABLE = "DILEMMA_TEST_FIXTURES"
 ALGORITHMS = ("rawlsian", "dqn")
@@ -31,7 +34,8 @@ def trainer_command() -> str:
 
 
 def build(root: Path) -> Path:
-    """Publish and train + record the two runs under ``root`` (nothing rebuilt that exists)."""
+    """Publish and train + record the two runs under ``root`` (nothing rebuilt that exists; a
+    run recorded with an older replay index is recorded again, not retrained)."""
     trainer = trainer_command()
     root.mkdir(parents=True, exist_ok=True)
     if not (root / "publication" / "publication.json").exists():
@@ -39,13 +43,22 @@ def build(root: Path) -> Path:
                        capture_output=True)
     for algo in ALGORITHMS:
         out = root / "runs" / algo
-        if (out / "replays" / "index.json").exists():
+        if recorded_version(out) >= INDEX_VERSION:
             continue
-        subprocess.run([trainer, "train", "--algo", algo, "--out", str(out), *TINY_TRAIN],
-                       check=True, capture_output=True)
+        if not (out / "checkpoints").is_dir():
+            subprocess.run([trainer, "train", "--algo", algo, "--out", str(out), *TINY_TRAIN],
+                           check=True, capture_output=True)
         subprocess.run([trainer, "record", str(out), "--all", "--episodes", "2"], check=True,
                        capture_output=True)
     return root
+
+
+def recorded_version(run: Path) -> int:
+    """The version of ``run``'s replay index; 0 when it has none."""
+    try:
+        return int(json.loads((run / "replays" / "index.json").read_text())["version"])
+    except (FileNotFoundError, ValueError, KeyError, TypeError):
+        return 0
 
 
 def fixtures(scratch: Path) -> Path:
