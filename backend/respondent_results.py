@@ -10,9 +10,9 @@ from sqlalchemy.orm import Session, contains_eager, sessionmaker
 
 from backend import survey
 from backend.analysis import Proportion
-from backend.api.replay_routes import to_out
 from backend.compared_policies import ComparedPolicy, policy_decisions
 from backend.models import Policy, Replay
+from backend.replay_views import to_out
 from backend.schemas import (
     OptionShare,
     PolicyAgreement,

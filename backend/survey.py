@@ -169,7 +169,8 @@ def start(conn: Connection, items: dict[str, Item], locale: str,
     now = utcnow()
     conn.execute(_INSERT_RESPONDENT, {
         "id": respondent.id, "created_at": now, "consent_at": now, "locale": locale,
-        "participant_id": participant_id, "from_panel": from_panel, "item_order": order, "option_orders": option_orders})
+        "participant_id": participant_id, "from_panel": from_panel, "item_order": order,
+        "option_orders": option_orders})
     return respondent
 
 

@@ -10,13 +10,13 @@ import pytest
 import viser
 from sqlalchemy import func, select
 
-from backend.api.replay_routes import hit_direction, summary
 from backend.app import VIEWER_SCRIPT
 from backend.backup import export_data, restore_data
 from backend.db import make_engine
 from backend.importer import ImportErrorDetail, import_run
 from backend.migrate import upgrade_to_head
 from backend.models import Decision, Policy, Replay
+from backend.replay_views import hit_direction, summary
 from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
 from dilemma_contract.replay_index import VARIANT_KEYS

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from fastapi.testclient import TestClient
 import sqlalchemy as sa
+from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
 from backend import survey
