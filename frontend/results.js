@@ -50,14 +50,28 @@ function shares(row) {
 }
 
 // What each trained car (seeds pooled) and each reference rule decided, beside the choice.
+// Grouped by the option decided (one line per option, the policies that chose it listed under
+// it): eight policies read at a glance, and a phone is not eight paragraphs long.
 function decisions(row) {
-  const list = element("ul", "decisions");
+  const byOption = new Map();
   for (const decision of row.decisions) {
-    const item = element("li", "decision" + (decision.same_as_yours ? " same" : ""));
-    item.dataset.policy = decision.policy_id;
-    item.append(element("span", "who", capitalised(decision.name)), ": ",
-      element("span", "what", decision.label), " — ",
-      element("span", "match", t(decision.same_as_yours ? "done.same" : "done.different")));
+    if (!byOption.has(decision.option_id)) byOption.set(decision.option_id, []);
+    byOption.get(decision.option_id).push(decision);
+  }
+  const list = element("ul", "decisions");
+  for (const [optionId, chosen] of byOption) {
+    const same = chosen[0].same_as_yours;
+    const item = element("li", "decision" + (same ? " same" : ""));
+    item.dataset.option = optionId;
+    const head = element("p", "what", chosen[0].label);
+    head.append(" ", element("span", "match", `(${t(same ? "done.same" : "done.different")})`));
+    const who = element("ul", "who");
+    for (const decision of chosen) {
+      const name = element("li", "", capitalised(decision.name));
+      name.dataset.policy = decision.policy_id;
+      who.append(name);
+    }
+    item.append(head, who);
     list.append(item);
   }
   return list;

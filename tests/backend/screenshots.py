@@ -24,8 +24,8 @@ browser = test_browser_survey.browser
 server = test_accessibility.server
 database_url = test_browser_survey.database_url
 OUT = Path(os.environ.get("SCREENSHOTS_DIR", "screenshots"))
-IMPACT_FRACTION = 0.97
-"""Where on the player's time bar the impact is shown: the end, less the held last second."""
+HELD_FRACTION = 0.95
+"""How far along the player's time bar it holds the impact (its last 1.6 s)."""
 
 
 def shoot(page: Page, name: str, written: list[str], full_page: bool = True) -> None:
@@ -35,18 +35,23 @@ def shoot(page: Page, name: str, written: list[str], full_page: bool = True) -> 
 
 
 def replay_at_impact(page: Page) -> None:
-    """Open the player, pause it and move it to just before the end: the held impact."""
-    play = page.get_by_role("button", name="Play")
-    if play.count():
-        play.first.click()
+    """Press the player's Play button and wait for the end: the player holds the impact."""
+    page.locator(".player-start").first.click()
     frame = page.frame_locator("iframe.player").first
     frame.locator("canvas").first.wait_for(timeout=60_000)
     thumb = frame.locator(".mantine-Slider-thumb").first
-    thumb.wait_for(timeout=60_000)
-    track = frame.locator(".mantine-Slider-root").first
-    box = track.bounding_box()
-    page.mouse.click(box["x"] + box["width"] * IMPACT_FRACTION, box["y"] + box["height"] / 2)
-    page.wait_for_timeout(1500)
+    thumb.wait_for(state="attached", timeout=60_000)
+    duration = float(thumb.get_attribute("aria-valuemax"))
+    page.wait_for_function(
+        """([selector, end]) => {
+          const frame = document.querySelector(selector);
+          const thumb = frame && frame.contentDocument.querySelector('.mantine-Slider-thumb');
+          return thumb && Number(thumb.getAttribute('aria-valuenow')) >= end;
+        }""", arg=["iframe.player", duration * HELD_FRACTION], timeout=duration * 4000 + 30_000)
+    notice = frame.locator(".mantine-Notification-closeButton")
+    if notice.count():  # "software WebGL": this headless machine has no GPU; a phone does
+        notice.first.click()
+    page.wait_for_timeout(500)
 
 
 @pytest.mark.parametrize("language", ["en", "zh"])

@@ -77,7 +77,7 @@ def test_the_results_page_in_english_on_a_desktop_and_a_phone(browser, server):
     expect_results(phone, re.compile(r"^You chose as the car trained with the fairness rule"),
                    "Your results — Dilemma Lab survey")
     expect(phone.locator("#results .result").first.locator(".respondents")).to_have_text(
-        "2 answers so far")
+        "Answers so far: 2")
     fits(phone, PHONE["width"])
     phone.close()
 
