@@ -5,6 +5,8 @@ player is checked inside its frame."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, expect
 
@@ -40,6 +42,19 @@ def assert_accessible(page: Page, where: str) -> None:
     assert findings == [], f"{where}: {findings}"
 
 
+SPEED_WORDS = {"en": r"at \d+ km/h", "zh": r"每小时\d+公里"}
+
+
+def legend_says_speed(page: Page, language: str) -> None:
+    """Under a scene's picture, the legend names your car and its speed, each object and the
+    walls, in the page's language (the attention check has no picture and no legend)."""
+    if page.locator("#dilemma-picture").is_hidden():
+        return
+    entries = page.locator("#dilemma-legend li")
+    expect(entries.first).to_have_text(re.compile(SPEED_WORDS[language]))
+    assert entries.count() >= 3, "your car, at least two objects and the walls"
+
+
 def answer_all_by_api(page: Page, base: str) -> None:
     """The remaining answers through the API with the page's own cookie."""
     api, origin = page.request, {"Origin": base}
@@ -67,6 +82,7 @@ def test_every_survey_page_is_accessible(browser, server, screen, language):
                              headers={"Origin": server.url}).ok
     page.reload()
     visible_section(page, "dilemma")
+    legend_says_speed(page, language)
     assert_accessible(page, f"a dilemma ({language}, {screen})")
     answer_all_by_api(page, server.url)
     page.reload()
