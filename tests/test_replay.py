@@ -14,16 +14,15 @@ from dilemma_contract.catalog import default_catalog
 from dilemma_contract.replay_index import VARIANT_KEYS, ReplayIndex
 from trainer.env import DilemmaEnv
 from trainer.recording import RecordingError, load_recording, save_recording
-from trainer.replay_3d import (
+from trainer.replay_3d import decode_viser, studio
+from trainer.replay_framing import (
     HOLD_S,
     HUD_BAND,
     HUD_SCALE,
     LABEL_SCALE,
     anchor_box,
-    decode_viser,
     label_extent,
     project,
-    studio,
 )
 
 TRAINER = str(Path(sys.executable).with_name("trainer"))
