@@ -40,7 +40,9 @@ def pictures(trained, tmp_path_factory) -> Path:
     return data
 
 
-def _postgres_schema() -> Iterator[str]:
+def postgres_schema() -> Iterator[str]:
+    """A fresh schema of the test PostgreSQL, as a database URL, dropped afterwards (also used
+    by the benches)."""
     schema = "t_" + secrets.token_hex(6)
     with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
         conn.execute(f'CREATE SCHEMA "{schema}"')
@@ -56,7 +58,7 @@ def database_url(request, tmp_path) -> Iterator[str]:
     if request.param == "sqlite":
         yield f"sqlite:///{tmp_path / 'survey.db'}"
     else:
-        yield from _postgres_schema()
+        yield from postgres_schema()
 
 
 @pytest.fixture

@@ -25,9 +25,9 @@ APPLICATION_NAME = "dilemma-fault-test"
 
 @pytest.fixture
 def database_url(tmp_path):
-    from tests.backend.conftest import _postgres_schema
+    from tests.backend.conftest import postgres_schema
 
-    for url in _postgres_schema():
+    for url in postgres_schema():
         yield url + f"&application_name={APPLICATION_NAME}"
 
 

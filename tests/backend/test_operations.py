@@ -55,9 +55,9 @@ def starts(server: LiveServer, forwarded_for: str) -> int:
 def database_url(request, tmp_path):
     """SQLite unless a test asks for PostgreSQL too: the rest is the middleware and uvicorn."""
     if getattr(request, "param", "sqlite") == "postgresql":
-        from tests.backend.conftest import _postgres_schema
+        from tests.backend.conftest import postgres_schema
 
-        yield from _postgres_schema()
+        yield from postgres_schema()
     else:
         yield f"sqlite:///{tmp_path / 'survey.db'}"
 

@@ -35,15 +35,13 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import psycopg
 from sqlalchemy import create_engine, text
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.backend.conftest import postgres_schema
 from tests.backend.live import LiveServer
 from tests.bench.interleaved import interleaved
 
-POSTGRES_DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
-POSTGRES_URL = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
 WORKERS = 2
 SATURATED_FLOOR = 0.8
@@ -242,14 +240,7 @@ def database(kind: str) -> Iterator[str]:
         with tempfile.TemporaryDirectory() as tmp:
             yield f"sqlite:///{Path(tmp) / 'load.db'}"
         return
-    schema = "bench_" + secrets.token_hex(4)
-    with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-        conn.execute(f'CREATE SCHEMA "{schema}"')
-    try:
-        yield f"{POSTGRES_URL}?options=-csearch_path%3D{schema}"
-    finally:
-        with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
-            conn.execute(f'DROP SCHEMA "{schema}" CASCADE')
+    yield from postgres_schema()
 
 
 @contextmanager
