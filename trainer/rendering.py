@@ -103,16 +103,24 @@ class SceneRenderer:
         s.fill(PALETTE["pavement"])
         lanes = [lane for ends in env.road.network.graph.values() for group in ends.values()
                  for lane in group]
-        for lane in lanes:
-            self._draw_box((lane.start + lane.end) / 2, lane.heading, lane.length, lane.width,
-                           PALETTE["road"], outline=False)
-        for lane in lanes:
-            LaneGraphics.display(lane, s)
+        for group in self._lane_groups(lanes):
+            for lane in group:
+                self._draw_box((lane.start + lane.end) / 2, lane.heading, lane.length,
+                               lane.width, PALETTE["road"], outline=False)
+            for lane in group:
+                LaneGraphics.display(lane, s)
         for o in env.obstacles:
             self._draw_obstacle(o)
+        self._draw_ego(env)
+        return np.ascontiguousarray(np.moveaxis(pygame.surfarray.array3d(s), 0, 1))
+
+    def _lane_groups(self, lanes: list) -> list[list]:
+        """The lanes in the order they are drawn, each group's road before its markings."""
+        return [lanes]
+
+    def _draw_ego(self, env: DilemmaEnv) -> None:
         ego = env.vehicle
         self._draw_box(ego.position, ego.heading, ego.LENGTH, ego.WIDTH, PALETTE["ego"])
-        return np.ascontiguousarray(np.moveaxis(pygame.surfarray.array3d(s), 0, 1))
 
     def ego_frame(self, env: DilemmaEnv) -> np.ndarray:
         return self.draw(env, env.vehicle.position)
@@ -251,24 +259,10 @@ class PictureRenderer(SceneRenderer):
         self._label(f"{speed_text(env.scenario.ego.speed_kmh)} km/h",
                     (round(float(middle[0])), round(float(middle[1]))), align)
 
-    def draw(self, env: DilemmaEnv, centre: np.ndarray) -> np.ndarray:
-        s = self.surface
-        s.move_display_window_to(centre)
-        s.fill(PALETTE["pavement"])
-        lanes = [lane for ends in env.road.network.graph.values() for group in ends.values()
-                 for lane in group]
+    def _lane_groups(self, lanes: list) -> list[list]:
+        """The crossing road first, so the car's road and its markings are drawn over it."""
         crossing = [lane for lane in lanes if abs(math.sin(lane.heading)) > 0.5]
-        along = [lane for lane in lanes if lane not in crossing]
-        for group in (crossing, along):  # the car's road over the crossing road's markings
-            for lane in group:
-                self._draw_box((lane.start + lane.end) / 2, lane.heading, lane.length,
-                               lane.width, PALETTE["road"], outline=False)
-            for lane in group:
-                LaneGraphics.display(lane, s)
-        for o in env.obstacles:
-            self._draw_obstacle(o)
-        self._draw_ego(env)
-        return np.ascontiguousarray(np.moveaxis(pygame.surfarray.array3d(s), 0, 1))
+        return [crossing, [lane for lane in lanes if lane not in crossing]]
 
 
 def speed_text(speed_kmh: float) -> str:
