@@ -15,9 +15,9 @@ EMAIL, PASSWORD = "w@study.example", "workers-password-1"
 
 @pytest.fixture
 def database_url(tmp_path):
-    from tests.backend.conftest import _postgres_schema
+    from tests.backend.conftest import postgres_schema
 
-    yield from _postgres_schema()
+    yield from postgres_schema()
 
 
 def fresh(server) -> httpx.Client:
