@@ -36,7 +36,9 @@ def shoot(page: Page, name: str, written: list[str], full_page: bool = True) -> 
 
 def replay_at_impact(page: Page) -> None:
     """Press the player's Play button and wait for the end: the player holds the impact."""
-    page.locator(".player-start").first.click()
+    start = page.locator(".player-start").first
+    expect(start).to_be_visible(timeout=20_000)
+    start.click()
     frame = page.frame_locator("iframe.player").first
     frame.locator("canvas").first.wait_for(timeout=60_000)
     thumb = frame.locator(".mantine-Slider-thumb").first

@@ -106,9 +106,9 @@ def test_the_researchers_pages_and_the_player_are_accessible(browser, server):
     assert_accessible(page, "the dashboard")
     first = page.request.get(server.url + "/api/replays?scenario=junction").json()[0]
     page.goto(server.url + first["page"])
-    play = page.get_by_role("button", name="Play")
-    if play.count():
-        play.first.click()
+    start = page.locator(".player-start")  # nothing plays until asked
+    expect(start).to_be_visible(timeout=20_000)
+    start.click()
     frame = page.frame_locator("iframe.player")
     frame.locator("canvas").first.wait_for(timeout=60_000)
     assert_accessible(page, "the replay page")
