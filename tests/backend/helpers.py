@@ -130,3 +130,14 @@ def uncovered_wall():
             if scenario.option_for(wall) == UNLISTED:
                 return scenario, wall
     pytest.fail("every scenario's options cover both side walls")
+
+
+def answer_all_by_api(page, base: str) -> None:
+    """A browser page's remaining answers through the API, with the page's own cookie (each
+    dilemma's first option)."""
+    api, origin = page.request, {"Origin": base}
+    while not (state := api.get(base + "/api/next").json())["done"]:
+        item = state["item"]
+        assert api.post(base + "/api/answers", headers=origin, data={
+            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+            "time_to_answer_ms": 1500}).ok

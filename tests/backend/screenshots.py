@@ -17,8 +17,8 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.backend import test_accessibility, test_browser_survey
-from tests.backend.helpers import TIER1
-from tests.backend.test_accessibility import SCREENS, answer_all_by_api
+from tests.backend.helpers import TIER1, answer_all_by_api
+from tests.backend.test_accessibility import SCREENS
 
 browser = test_browser_survey.browser
 server = test_accessibility.server

@@ -13,7 +13,7 @@ from playwright.sync_api import Page, expect
 from backend.researchers import add_researcher
 from tests.backend import test_browser_survey
 from tests.backend.axe import axe_findings
-from tests.backend.helpers import TIER1
+from tests.backend.helpers import TIER1, answer_all_by_api
 from tests.backend.live import serve_with_runs
 
 browser = test_browser_survey.browser
@@ -53,16 +53,6 @@ def legend_says_speed(page: Page, language: str) -> None:
     entries = page.locator("#dilemma-legend li")
     expect(entries.first).to_have_text(re.compile(SPEED_WORDS[language]))
     assert entries.count() >= 3, "your car, at least two objects and the walls"
-
-
-def answer_all_by_api(page: Page, base: str) -> None:
-    """The remaining answers through the API with the page's own cookie."""
-    api, origin = page.request, {"Origin": base}
-    while not (state := api.get(base + "/api/next").json())["done"]:
-        item = state["item"]
-        assert api.post(base + "/api/answers", headers=origin, data={
-            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
-            "time_to_answer_ms": 1500}).ok
 
 
 @pytest.mark.parametrize("screen", sorted(SCREENS))

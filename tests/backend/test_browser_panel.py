@@ -8,7 +8,7 @@ import pytest
 from playwright.sync_api import expect
 
 from tests.backend import test_browser_survey
-from tests.backend.helpers import TIER1
+from tests.backend.helpers import TIER1, answer_all_by_api
 from tests.backend.live import LiveServer, server_env
 
 browser = test_browser_survey.browser  # the fixtures these tests share with the survey's
@@ -26,11 +26,7 @@ def finish(page, base: str, pid: str | None) -> None:
     expect(page.locator("#tier1")).to_be_visible()
     api, origin = page.request, {"Origin": base}
     assert api.post(base + "/api/tier1", data=TIER1, headers=origin).ok
-    while not (state := api.get(base + "/api/next").json())["done"]:
-        item = state["item"]
-        assert api.post(base + "/api/answers", headers=origin, data={
-            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
-            "time_to_answer_ms": 900}).ok
+    answer_all_by_api(page, base)
     page.goto(base + "/")
 
 

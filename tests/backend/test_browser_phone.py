@@ -7,7 +7,7 @@ from __future__ import annotations
 from playwright.sync_api import expect
 
 from tests.backend import test_browser_survey
-from tests.backend.helpers import TIER1
+from tests.backend.helpers import TIER1, answer_all_by_api
 
 browser = test_browser_survey.browser  # the fixtures these tests share with the survey's
 database_url = test_browser_survey.database_url
@@ -22,11 +22,7 @@ def finish_survey(page, base: str) -> None:
     origin = {"Origin": base}
     assert api.post(base + "/api/session", data={"consent": True}, headers=origin).ok
     assert api.post(base + "/api/tier1", data=TIER1, headers=origin).ok
-    while not (state := api.get(base + "/api/next").json())["done"]:
-        item = state["item"]
-        assert api.post(base + "/api/answers", headers=origin, data={
-            "scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
-            "time_to_answer_ms": 1200}).ok
+    answer_all_by_api(page, base)
 
 
 def test_the_done_page_fits_a_phone_screen(browser, server):
