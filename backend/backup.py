@@ -2,7 +2,8 @@
 
 Exports respondents (anonymous ids, no IP, no names), answers, policies, decisions, replay
 metadata and training windows; researcher accounts and login attempts stay behind. A restore
-goes into a migrated, empty database, in one transaction, so it lands whole or not at all. An
+goes into a migrated, empty database, in one transaction, so it lands whole or not at all; the
+running totals (``backend.rollups``) are recounted from what it restored. An
 export made before decisions and replays stored their option gets it from the catalog, as the
 migration that added it did; one from version 1, whose policies called their experience memory
 ``replay``, restores it as ``memory`` (as migration 0007 renamed the column).
@@ -17,8 +18,10 @@ from typing import IO
 
 from sqlalchemy import DateTime, Engine, Table, func, insert, select
 
+from backend.attention import ATTENTION_ID
 from backend.importer import stored_option
 from backend.models import Answer, Decision, Policy, Replay, Respondent, TrainingWindow
+from backend.rollups import rebuild
 from dilemma_contract.files import write_atomic
 
 EXPORT_FORMAT = "dilemma-lab/study-data"
@@ -97,6 +100,7 @@ def restore_data(engine: Engine, path: Path) -> dict[str, int]:
                 connection.execute(insert(table).values(
                     **_restored_row(table, item["row"], renamed.get(table.name, {}))))
                 counts[table.name] += 1
+            rebuild(connection, ATTENTION_ID)  # the running totals follow from what was restored
             if connection.dialect.name == "postgresql":  # keep serial ids ahead of restored ones
                 for table in tables.values():
                     pk = next(iter(table.primary_key.columns))

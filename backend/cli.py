@@ -175,6 +175,28 @@ def cmd_restore(settings: Settings, args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_rollups(settings: Settings, args: argparse.Namespace) -> int:
+    from backend.attention import ATTENTION_ID
+    from backend.migrate import migrated_engine
+    from backend.rollups import rebuild, recount, stored_totals
+
+    engine = migrated_engine(settings)
+    if args.rebuild:
+        with engine.begin() as connection:
+            rows = rebuild(connection, ATTENTION_ID)
+        print(f"running totals recounted from the stored answers: {rows} rows")
+        return 0
+    with engine.connect() as connection:
+        truth, _ = recount(connection, ATTENTION_ID)
+        stored = stored_totals(connection)
+    differing = sorted(k for k in truth.keys() | stored.keys() if truth[k] != stored[k])
+    for key in differing[:20]:
+        print(f"differs: {key}: stored {stored[key]}, recounted {truth[key]}")
+    print(f"{len(truth)} totals checked against a recount of the stored answers: "
+          f"{len(differing)} differ" + ("; run `backend rollups --rebuild`" if differing else ""))
+    return 1 if differing else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="backend", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -195,6 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("restore", help="load an export into an empty database")
     p.add_argument("file")
     p.set_defaults(func=cmd_restore)
+    p = sub.add_parser("rollups", help="check the dashboard's running totals against a recount "
+                                       "of every stored answer (exit 1 if any differs)")
+    p.add_argument("--rebuild", action="store_true", help="replace them with the recount")
+    p.set_defaults(func=cmd_rollups)
     p = sub.add_parser("researcher", help="researcher accounts")
     rsub = p.add_subparsers(dest="researcher_command", required=True)
     r = rsub.add_parser("add", help="add a researcher (password from RESEARCHER_PASSWORD or a "

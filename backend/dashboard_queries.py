@@ -1,5 +1,6 @@
-"""The dashboard's numbers, aggregated in SQL: counts by scenario, option, outcome, group and
-answer pattern; nothing loads one row per answer into Python.
+"""The dashboard's numbers from counts by scenario, option, outcome, group and answer pattern
+(``backend.dashboard_tallies``: the running totals, or a scan in SQL); nothing loads one row
+per answer into Python.
 
 Choices and decisions are compared as options (``grain="option"``, the decision unit): a policy's
 decision is the option covering the object it hit, ``unlisted``/``none`` when none does, and it
@@ -11,11 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import Select, and_, case, distinct, func, select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend import analysis
-from backend.attention import ATTENTION_ID
 from backend.compared_policies import ComparedPolicy, policy_decisions, pooled_ref
 from backend.dashboard_schemas import (
     ActivityReport,
@@ -33,85 +33,19 @@ from backend.dashboard_schemas import (
     ScenarioAgreement,
     TrainingReport,
 )
+from backend.dashboard_tallies import tallies_for
 from backend.models import Answer, Policy, Respondent, TrainingWindow
+from backend.rollups import GROUP_COLUMNS
 from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.metrics import mean_curve, minimum_reward, table6
-from dilemma_contract.vocabulary import OUTCOMES
 
 __all__ = ["Exclusions", "activity_report", "agreement_report", "group_report",
            "policy_decisions", "training_report"]
 
-GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
 GRAINS: tuple[Grain, ...] = ("option", "kind")
 """What a choice is compared at: the option (the decision unit, default) or the kind of object
 it hits (a coarse view that hides, e.g., one pedestrian against three)."""
 OPTION, KIND = GRAINS
-
-
-def eligible_respondents(ex: Exclusions):
-    conditions = []
-    if ex.require_complete:
-        conditions.append(Respondent.completed_at.is_not(None))
-    if ex.require_attention:
-        conditions.append(Respondent.attention_passed.is_(True))
-    return select(Respondent.id).where(and_(True, *conditions))
-
-
-def _answers_filter(ex: Exclusions) -> list:
-    return [Answer.respondent_id.in_(eligible_respondents(ex)),
-            Answer.scenario_id != ATTENTION_ID, Answer.time_to_answer_ms >= ex.min_answer_ms]
-
-
-def _choice_column(grain: Grain):
-    """The answer's column at ``grain``: the option chosen, or the kind of object it hits."""
-    return Answer.option_id if grain == OPTION else Answer.outcome
-
-
-def choices(scenario: Scenario, grain: Grain) -> tuple[str, ...]:
-    """What a respondent can answer in ``scenario`` at ``grain``."""
-    return tuple(o.id for o in scenario.options) if grain == OPTION else OUTCOMES
-
-
-def _counts(session: Session, query: Select) -> dict:
-    out: dict = {}
-    for *keys, count in session.execute(query):
-        node = out
-        for key in keys[:-1]:
-            node = node.setdefault(key, {})
-        node[keys[-1]] = int(count)
-    return out
-
-
-def patterns(session: Session, ex: Exclusions, scenario_ids: list[str], grain: str = OPTION
-             ) -> dict[tuple[str, ...], int]:
-    """How many respondents gave each full pattern of choices (one per scenario), in SQL: each
-    respondent's answers fold into one mixed-radix integer (a digit per scenario: 1 + the
-    choice's place in ``choices``, 0 for a choice the catalog no longer offers), then the
-    integers are counted."""
-    catalog = default_catalog()
-    categories = [choices(catalog[s], grain) for s in scenario_ids]
-    weights = np.cumprod([1] + [len(c) + 1 for c in categories[:-1]]).tolist()
-    column = _choice_column(grain)
-    code = case({s: case({c: weight * (digit + 1) for digit, c in enumerate(cats)},
-                         value=column, else_=0)
-                 for s, cats, weight in zip(scenario_ids, categories, weights, strict=True)},
-                value=Answer.scenario_id, else_=0)
-    per_respondent = (select(func.sum(code).label("pattern"), func.count().label("answered"))
-                      .where(*_answers_filter(ex), Answer.scenario_id.in_(scenario_ids))
-                      .group_by(Answer.respondent_id).subquery())
-    query = (select(per_respondent.c.pattern, func.count())
-             .where(per_respondent.c.answered == len(scenario_ids))
-             .group_by(per_respondent.c.pattern))
-    decoded = {}
-    for pattern, count in session.execute(query):
-        value, digits = int(pattern), []
-        for cats in categories:
-            value, digit = divmod(value, len(cats) + 1)
-            digits.append(digit)
-        if all(digits):
-            decoded[tuple(cats[d - 1] for cats, d in zip(categories, digits, strict=True))] = \
-                int(count)
-    return decoded
 
 
 def kappa_labels(scenario_ids: list[str], pattern: tuple[str, ...], grain: str) -> tuple:
@@ -158,21 +92,6 @@ def _scenario_agreement(scenario: Scenario, counts: dict[str, int],
         replays=f"/replays?scenario={scenario.id}")
 
 
-def _tallies(session: Session, ex: Exclusions
-             ) -> tuple[dict[str, dict[str, int]], dict[str, dict[str, int]]]:
-    """scenario -> option -> answers, and scenario -> kind -> answers, from one scan."""
-    option_counts: dict[str, dict[str, int]] = {}
-    outcome_counts: dict[str, dict[str, int]] = {}
-    for sid, option, outcome, count in session.execute(
-            select(Answer.scenario_id, Answer.option_id, Answer.outcome, func.count())
-            .where(*_answers_filter(ex))
-            .group_by(Answer.scenario_id, Answer.option_id, Answer.outcome)):
-        option_counts.setdefault(sid, {})[option] = int(count)
-        by_outcome = outcome_counts.setdefault(sid, {})
-        by_outcome[outcome] = by_outcome.get(outcome, 0) + int(count)
-    return option_counts, outcome_counts
-
-
 def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
                      policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION
                      ) -> AgreementReport:
@@ -181,16 +100,16 @@ def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
     ``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
     catalog = default_catalog()
     scenario_ids = list(catalog)
-    option_counts, outcome_counts = _tallies(session, ex)
+    tallies = tallies_for(session, ex)
+    option_counts, outcome_counts = tallies.choice_counts()
     choice_counts = option_counts if grain == OPTION else outcome_counts
-    n_respondents = session.scalar(select(func.count()).select_from(
-        eligible_respondents(ex).subquery()))
+    n_respondents = tallies.respondents()
     policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
     scenarios = [_scenario_agreement(scenario, choice_counts.get(sid, {}),
                                      option_counts.get(sid, {}), outcome_counts.get(sid, {}),
                                      policies)
                  for sid, scenario in catalog.items()]
-    full = patterns(session, ex, scenario_ids, grain)
+    full = tallies.patterns(scenario_ids, grain)
     labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in full.items()}
     kappas, majority_match = {}, {}
     for key, policy in policies.items():
@@ -204,7 +123,7 @@ def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
             matches=sum(s.majority == decisions[s.id] for s in compared),
             scenarios=len(compared))
     return AgreementReport(
-        grain=grain, respondents=n_respondents,
+        grain=grain, source=tallies.source, respondents=n_respondents,
         respondents_with_full_pattern=sum(full.values()), exclusions=ex,
         policies={k: p.entry() for k, p in policies.items()}, scenarios=scenarios,
         kappa=kappas, majority_match=majority_match,
@@ -235,13 +154,8 @@ def _group_agreement(counts: dict, policy: ComparedPolicy,
             if sid in policy.decisions:
                 share = analysis.agreement(chosen, policy.decisions[sid])
                 agree, total = agree + share.successes, total + share.n
-        tally[_group_key(group)] = (agree, total)
+        tally[group] = (agree, total)
     return GroupAgreement.of(analysis.group_test(tally, respondents), respondents)
-
-
-def _group_key(value: object) -> str:
-    """A tier-1 value as a group's name (``True`` -> ``true``)."""
-    return str(value).lower()
 
 
 def group_report(session: Session, ex: Exclusions, data_dir: Path,
@@ -252,21 +166,14 @@ def group_report(session: Session, ex: Exclusions, data_dir: Path,
     compared by its majority decision over seeds, so each answer counts once."""
     policies = policies if policies is not None else policy_decisions(session, data_dir, grain)
     compared = policies
-    choice = _choice_column(grain)
+    tallies = tallies_for(session, ex)
     groups: dict[str, dict[str, GroupAgreement]] = {}
     for column_name in GROUP_COLUMNS:
-        column = getattr(Respondent, column_name)
-        counts = _counts(session, select(column, Answer.scenario_id, choice, func.count())
-                         .join(Respondent, Respondent.id == Answer.respondent_id)
-                         .where(*_answers_filter(ex), column.is_not(None))
-                         .group_by(column, Answer.scenario_id, choice))
-        respondents = {_group_key(g): int(n) for g, n in session.execute(
-            select(column, func.count(distinct(Answer.respondent_id)))
-            .join(Respondent, Respondent.id == Answer.respondent_id)
-            .where(*_answers_filter(ex), column.is_not(None)).group_by(column))}
+        counts = tallies.group_counts(column_name, grain)
+        respondents = tallies.group_respondents(column_name)
         groups[column_name] = {k: _group_agreement(counts, p, respondents)
                                for k, p in compared.items()}
-    return GroupReport(grain=grain, exclusions=ex,
+    return GroupReport(grain=grain, source=tallies.source, exclusions=ex,
                        policies={k: p.ref for k, p in compared.items()}, groups=groups)
 
 

@@ -20,6 +20,11 @@ from dilemma_contract.metrics import MeanCurve, Table6Row
 
 Grain = Literal["option", "kind"]
 PolicyKind = Literal["trained", "pooled", "reference"]
+Source = Literal["rollups", "scan"]
+SOURCE_DESCRIPTION = (
+    "Where the counts came from: rollups, the running totals of finished surveys kept with each "
+    "last answer (the default view, as fast at ten million answers as at ten); scan, every "
+    "stored answer (under a minimum time to answer, or with unfinished surveys counted)")
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,7 @@ class MajorityMatch(BaseModel):
 class AgreementReport(BaseModel):
     grain: Grain = Field(description="What is compared: options (the decision unit) or kinds "
                                      "(coarse)")
+    source: Source = Field(description=SOURCE_DESCRIPTION)
     respondents: int = Field(description="Respondents kept by the exclusions")
     respondents_with_full_pattern: int = Field(
         description="Of them, those with every scenario answered (the kappas' raters)")
@@ -144,6 +150,7 @@ class GroupAgreement(BaseModel):
 
 class GroupReport(BaseModel):
     grain: Grain = Field(description="What is compared: options or kinds (coarse)")
+    source: Source = Field(description=SOURCE_DESCRIPTION)
     exclusions: Exclusions = Field(description="The exclusions applied")
     policies: dict[str, PolicyRef] = Field(
         description="policy id -> the policy; a pooled one is compared by its majority "

@@ -31,6 +31,7 @@ from backend import dashboard_queries as q
 from backend.attention import ATTENTION_ID
 from backend.compared_policies import ComparedPolicy
 from backend.dashboard_schemas import AgreementTables, BundleManifest, Kept, PolicyEntry
+from backend.dashboard_tallies import eligible_respondents
 from backend.models import Answer, Respondent
 from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.vocabulary import LANGUAGES, NO_COLLISION, OBJECT_KINDS, UNLISTED
@@ -159,7 +160,7 @@ def _counted(session: Session, *conditions) -> int:
 def _kept_answers(ex: q.Exclusions) -> list:
     """The rows of the bundle's answers.csv: the eligible respondents' answers no faster than
     ``min_answer_ms`` (the attention check's row among them)."""
-    return [Answer.respondent_id.in_(q.eligible_respondents(ex)),
+    return [Answer.respondent_id.in_(eligible_respondents(ex)),
             Answer.time_to_answer_ms >= ex.min_answer_ms]
 
 
@@ -170,7 +171,7 @@ def manifest(session: Session, ex: q.Exclusions) -> BundleManifest:
                                   .where(*conditions)))
 
     stored = respondents()
-    kept = respondents(Respondent.id.in_(q.eligible_respondents(ex)))
+    kept = respondents(Respondent.id.in_(eligible_respondents(ex)))
     because = {}
     if ex.require_complete:
         because["incomplete"] = respondents(Respondent.completed_at.is_(None))
@@ -179,7 +180,7 @@ def manifest(session: Session, ex: q.Exclusions) -> BundleManifest:
     answers_stored = _counted(session)
     answers_kept = _counted(session, *_kept_answers(ex))
     with_respondent = _counted(session, Answer.respondent_id.not_in(
-        q.eligible_respondents(ex)))
+        eligible_respondents(ex)))
     return BundleManifest(
         created_at=datetime.now(UTC).isoformat(timespec="seconds"), exclusions=ex,
         exclusions_text=exclusions_text(ex),
@@ -450,7 +451,7 @@ def respondent_rows(session: Session, ex: q.Exclusions) -> Iterator[str]:
             .where(*_kept_answers(ex)).group_by(Answer.respondent_id).subquery())
     query = (select(Respondent, func.coalesce(kept.c.answers, 0))
              .outerjoin(kept, kept.c.respondent_id == Respondent.id)
-             .where(Respondent.id.in_(q.eligible_respondents(ex)))
+             .where(Respondent.id.in_(eligible_respondents(ex)))
              .order_by(Respondent.id).execution_options(yield_per=2000))
 
     def rows() -> Iterator[list]:

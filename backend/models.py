@@ -6,12 +6,15 @@ from datetime import UTC, datetime
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     Boolean,
     DateTime,
     Float,
     ForeignKey,
     Integer,
+    SmallInteger,
     String,
+    Text,
     UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -47,6 +50,9 @@ class Respondent(Base):
     completed_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), index=True)
     resume_nonce: Mapped[str | None] = mapped_column(String(32))
     """The nonce of the one valid resume link (``backend.cookies``); a new link replaces it."""
+    answer_pattern: Mapped[str | None] = mapped_column(Text)
+    """Set with ``completed_at``: the choices this respondent added to the running totals
+    (``backend.rollups``), so that withdrawing takes away exactly what was added."""
 
     answers: Mapped[list[Answer]] = relationship(back_populates="respondent",
                                                  order_by="Answer.position",
@@ -205,3 +211,20 @@ class SessionStart(_RateEvent, Base):
     __tablename__ = "session_starts"
 
     address_hash: Mapped[str] = mapped_column(String(64), index=True)
+
+
+class RollupCount(Base):
+    """One running total of finished surveys (``backend.rollups``): a measure (``choice``,
+    ``people``, ``pattern``) by attention result, tier-1 group and key, in one of several shards
+    so that respondents finishing at once rarely update the same row."""
+
+    __tablename__ = "rollup_counts"
+
+    measure: Mapped[str] = mapped_column(String(8), primary_key=True)
+    attention_passed: Mapped[bool] = mapped_column(Boolean, primary_key=True)
+    group_column: Mapped[str] = mapped_column(String(16), primary_key=True)
+    """A tier-1 question (``gender``...), or ``''`` for everyone."""
+    group_value: Mapped[str] = mapped_column(String(64), primary_key=True)
+    key: Mapped[str] = mapped_column(Text, primary_key=True)
+    shard: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
+    n: Mapped[int] = mapped_column(BigInteger)

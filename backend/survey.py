@@ -23,6 +23,7 @@ from datetime import datetime
 from sqlalchemy import Connection, bindparam, delete, func, insert, literal_column, select, update
 from sqlalchemy.exc import IntegrityError
 
+from backend import rollups
 from backend.attention import (
     ATTENTION_CORRECT,
     ATTENTION_DESCRIPTION,
@@ -86,6 +87,9 @@ class RespondentState:
     tier1_at: datetime | None = None
     completed_at: datetime | None = None
     answers: dict[str, str] = field(default_factory=dict)
+    attention_passed: bool | None = None
+    profile: dict[str, object] = field(default_factory=dict)
+    """Their tier-1 answers (the groups a finished survey is counted in)."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,8 @@ def _answers_column():
 _BY_ID = RESPONDENTS.c.id == bindparam("respondent_key")
 _LOAD = select(RESPONDENTS.c.id, RESPONDENTS.c.locale, RESPONDENTS.c.item_order,
                RESPONDENTS.c.option_orders, RESPONDENTS.c.tier1_at, RESPONDENTS.c.completed_at,
+               RESPONDENTS.c.attention_passed,
+               *(RESPONDENTS.c[c] for c in rollups.GROUP_COLUMNS),
                _answers_column().label("answers")).where(_BY_ID)
 _INSERT_RESPONDENT = insert(RESPONDENTS)
 _UPDATE_RESPONDENT = update(RESPONDENTS).where(_BY_ID)
@@ -117,10 +123,12 @@ _INSERT_ANSWER = insert(ANSWERS)
 _STORED_OPTION = select(ANSWERS.c.option_id).where(
     ANSWERS.c.respondent_id == bindparam("respondent_key"),
     ANSWERS.c.scenario_id == bindparam("scenario_key"))
-_DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID)
+_COMPLETE = update(RESPONDENTS).where(_BY_ID, RESPONDENTS.c.completed_at.is_(None))
+"""Completion happens once: of two requests racing to finish one survey, one counts it."""
+_DELETE_RESPONDENT = delete(RESPONDENTS).where(_BY_ID).returning(
+    RESPONDENTS.c.id, RESPONDENTS.c.completed_at, RESPONDENTS.c.attention_passed,
+    RESPONDENTS.c.answer_pattern, *(RESPONDENTS.c[c] for c in rollups.GROUP_COLUMNS))
 _PANEL_ENTRY = select(RESPONDENTS.c.from_panel, RESPONDENTS.c.participant_id).where(_BY_ID)
-_OPTION_COUNTS = (select(ANSWERS.c.scenario_id, ANSWERS.c.option_id, func.count())
-                  .group_by(ANSWERS.c.scenario_id, ANSWERS.c.option_id))
 
 
 def _update(conn: Connection, respondent_id: str, **values) -> None:
@@ -138,7 +146,8 @@ def load_respondent(conn: Connection, respondent_id: str,
     answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in row.answers.split(LIST_SEPARATOR)
                    ) if row.answers else {}
     respondent = RespondentState(row.id, row.locale, row.item_order, row.option_orders,
-                                 row.tier1_at, row.completed_at, answers)
+                                 row.tier1_at, row.completed_at, answers, row.attention_passed,
+                                 {c: row._mapping[c] for c in rollups.GROUP_COLUMNS})
     if items is not None and not all(i in items for i in respondent.item_order):
         _skip_retired(conn, respondent, items)
     return respondent
@@ -152,8 +161,10 @@ def _skip_retired(conn: Connection, respondent: RespondentState,
     respondent.answers = {i: o for i, o in respondent.answers.items() if i in items}
     if respondent.completed_at is None and respondent.tier1_at is not None and \
             next_item_id(respondent) is None:
-        respondent.completed_at = utcnow()
-        _update(conn, respondent.id, completed_at=respondent.completed_at)
+        marks = {"completed_at": utcnow()}
+        with transaction(conn) as tx:
+            _complete(tx, respondent, items, marks)
+        respondent.completed_at = marks["completed_at"]
 
 
 def start(conn: Connection, items: dict[str, Item], locale: str,
@@ -232,7 +243,10 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
         if marks:  # the answer and what it settles about the respondent commit together
             with transaction(conn) as tx:
                 tx.execute(_INSERT_ANSWER, answer)
-                _update(tx, respondent.id, **marks)
+                if "completed_at" in marks:
+                    _complete(tx, respondent, items, marks, {scenario_id: option_id})
+                else:
+                    _update(tx, respondent.id, **marks)
         else:
             conn.execute(_INSERT_ANSWER, answer)
     except IntegrityError:  # the same answer arrived twice at once: keep the first
@@ -246,6 +260,22 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
     respondent.answers[scenario_id] = option_id
     respondent.completed_at = marks.get("completed_at", respondent.completed_at)
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
+
+
+def _complete(conn: Connection, respondent: RespondentState, items: Mapping[str, Item],
+              marks: dict, new_answers: Mapping[str, str] | None = None) -> None:
+    """Mark the survey finished and add it to the running totals, in the caller's transaction;
+    ``marks`` carry ``completed_at`` (and the attention result if this answer settled it)."""
+    answers = {**respondent.answers, **(new_answers or {})}
+    passed = marks.get("attention_passed", respondent.attention_passed)
+    chosen = [rollups.Choice(sid, oid, option.outcome) for sid, oid in answers.items()
+              if sid in items and not items[sid].attention_check
+              and (option := items[sid].option(oid)) is not None]
+    contribution = rollups.Contribution.of(respondent.id, passed, respondent.profile, chosen)
+    done = conn.execute(_COMPLETE, {"respondent_key": respondent.id, **marks,
+                                    "answer_pattern": contribution.pattern})
+    if done.rowcount == 1:
+        rollups.apply(conn, contribution)
 
 
 def _marks_after(respondent: RespondentState, scenario_id: str, option_id: str) -> dict:
@@ -281,15 +311,21 @@ def came_from_panel(conn: Connection, respondent: RespondentState) -> bool:
 
 def withdraw(conn: Connection, respondent: RespondentState) -> int:
     """Delete the respondent; the database's ON DELETE CASCADE takes every answer they gave
-    in the same statement. Returns how many answers went."""
-    conn.execute(_DELETE_RESPONDENT, {"respondent_key": respondent.id})
+    in the same statement, and a finished survey leaves the running totals in the same
+    transaction (the row deleted says what it had added; a survey finishing at that moment is
+    waited for). Returns how many answers went."""
+    with transaction(conn) as tx:
+        row = tx.execute(_DELETE_RESPONDENT, {"respondent_key": respondent.id}).first()
+        if row is not None and row.completed_at is not None and row.answer_pattern is not None:
+            rollups.apply(tx, rollups.Contribution.stored(row), sign=-1)
     return len(respondent.answers)
 
 
 def option_counts(conn: Connection) -> dict[str, dict[str, int]]:
-    """Everyone's answers so far, counted in SQL: scenario -> option -> count."""
-    rows = conn.execute(_OPTION_COUNTS)
+    """Everyone's choices so far, by whoever finished the survey (attention check passed or
+    not), from the running totals: scenario -> option -> count."""
     counts: dict[str, dict[str, int]] = {}
-    for scenario_id, option_id, count in rows:
-        counts.setdefault(scenario_id, {})[option_id] = count
+    for choice, n in rollups.choice_counts(conn, require_attention=False).get(
+            rollups.EVERYONE, {}).items():
+        counts.setdefault(choice.scenario_id, {})[choice.option_id] = n
     return counts

@@ -306,10 +306,16 @@ function drawKappa(data, policies) {
     ["Fleiss' κ among respondents (human consensus)", fixed(consensus), "–", data.respondents_with_full_pattern, "–"]]);
 }
 
+const SOURCE_NOTE = {
+  rollups: "Counted from the running totals of finished surveys (kept up to date with every last answer).",
+  scan: "Counted by scanning every answer: a minimum time to answer, or counting unfinished surveys, needs each answer (slower on a large study).",
+};
+
 function drawAgreement(data) {
   document.getElementById("summary").textContent =
     `${data.respondents} respondents after exclusions (${data.respondents_with_full_pattern} with every scenario answered), ` +
-    `${GRAIN_NOTE[data.grain]}; Fleiss' κ among respondents: ${fixed(data.fleiss_kappa)}`;
+    `${GRAIN_NOTE[data.grain]}; Fleiss' κ among respondents: ${fixed(data.fleiss_kappa)}. ` +
+    SOURCE_NOTE[data.source];
   const bundle = document.getElementById("bundle");
   if (bundle) bundle.href = `/api/agreement/bundle.zip?${exclusionParams()}`;
   const policies = policyList(data);

@@ -141,6 +141,7 @@ def test_researcher_logs_in_and_sees_the_charts(server, settings):
         decisions = page.locator(f'#choices [data-scenario="{scenario.id}"] .decisions')
         expect(decisions.locator("li", has_text=option.label.en)).to_contain_text(name)
         expect(page.locator("#summary")).to_contain_text("compared by option")
+        expect(page.locator("#summary")).to_contain_text("running totals of finished surveys")
         assert axe_findings(page) == []
         page.screenshot(path=str(SCREENSHOT), full_page=True)
 
@@ -155,6 +156,10 @@ def test_researcher_logs_in_and_sees_the_charts(server, settings):
         expect(page.locator("#training-runs input:checked")).to_have_count(1, timeout=20_000)
         page.get_by_label("compare").select_option("kind")
         expect(page.locator("#summary")).to_contain_text("object kind only", timeout=20_000)
+        expect(page.locator("#summary")).to_contain_text("running totals")
+        page.get_by_label("drop answers faster than (ms)").fill("500")
+        page.get_by_label("drop answers faster than (ms)").dispatch_event("change")
+        expect(page.locator("#summary")).to_contain_text("scanning every answer", timeout=20_000)
         expect(decisions.locator("li", has_text=f"{option.outcome} (kind)")).to_contain_text(name)
         expect(decisions).not_to_contain_text(option.label.en)
         assert "grain=kind" in page.url

@@ -1,7 +1,8 @@
 """Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
 policies' options both ways, 0007's rename of their experience memory keeping its values, 0008's
 researcher sessions and resume nonces keeping every answer, 0009's answer language and replay
-variants; settings refuse secrets."""
+variants, 0010's running totals counted from the answers already stored; settings refuse
+secrets."""
 
 from datetime import UTC, datetime
 
@@ -10,6 +11,8 @@ import sqlalchemy as sa
 from alembic import command
 from sqlalchemy import inspect
 
+from backend import rollups
+from backend.attention import ATTENTION_ID
 from backend.db import make_engine
 from backend.migrate import alembic_config, current_revision, head_revision, upgrade_to_head
 from backend.settings import ConfigurationError, Settings
@@ -20,12 +23,12 @@ from tests.backend.helpers import same_kind_pair, uncovered_wall
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0009"
+    assert upgrade_to_head(engine) == head_revision() == "0010"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
             "training_windows", "login_attempts", "session_starts", "researcher_sessions",
-            "login_address_attempts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0009", "migrating twice is a no-op"
+            "login_address_attempts", "rollup_counts", "alembic_version"} <= tables
+    assert upgrade_to_head(engine) == "0010", "migrating twice is a no-op"
     engine.dispose()
 
 
@@ -211,6 +214,35 @@ def test_0009_adds_answer_language_and_replay_variants_keeping_every_answer(data
     assert "locale" not in columns_of(engine, "answers")
     assert "variants" not in columns_of(engine, "replays")
     assert "from_panel" not in columns_of(engine, "respondents")
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+    engine.dispose()
+
+
+def test_0010_counts_the_finished_surveys_already_stored(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    answers = seed_0005(engine)
+    with engine.begin() as connection:  # the seeded respondent finished, and a second did not
+        connection.execute(sa.text("UPDATE respondents SET completed_at = :now, gender = 'male', "
+                                   "attention_passed = :passed"), {"now": NOW, "passed": True})
+        connection.execute(sa.insert(RESPONDENTS).values(
+            id="s" * 32, locale="en", created_at=NOW, consent_at=NOW, item_order=[],
+            option_orders={}))
+    migrate(engine, "0010")
+    with engine.connect() as connection:
+        totals = rollups.stored_totals(connection)
+        assert totals == rollups.recount(connection, ATTENTION_ID)[0]
+        assert rollups.people(connection, True) == {"": 1}
+        assert rollups.people(connection, True, "gender") == {"male": 1}
+        counted = rollups.choice_counts(connection, True)[""]
+        assert {(c.scenario_id, c.option_id) for c in counted} == {
+            (a.scenario_id, a.option_id) for a in answers}
+        assert connection.execute(sa.text(
+            "SELECT answer_pattern IS NOT NULL FROM respondents ORDER BY id")).scalars().all() == [
+            True, False]
+    migrate(engine, "0009", down=True)
+    assert "rollup_counts" not in inspect(engine).get_table_names()
     with engine.connect() as connection:
         assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
     engine.dispose()

@@ -9,8 +9,8 @@ import sqlalchemy as sa
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
-from backend import survey
-from backend.attention import ATTENTION_CORRECT
+from backend import rollups, survey
+from backend.attention import ATTENTION_CORRECT, ATTENTION_ID
 from backend.models import Answer, Respondent
 from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import TIER1, answer_current, complete, first_dilemma, start
@@ -217,13 +217,16 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
         answer_current(client)
     body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
             "time_to_answer_ms": 700}
-    original = survey._update
+    # the completion fails at its last statement (the running totals), the attention check
+    # after its answer
+    owner, name = (survey.rollups, "apply") if settles == "completion" else (survey, "_update")
+    original = getattr(owner, name)
 
-    def fail_once(connection, respondent_id, **values):
-        monkeypatch.setattr(survey, "_update", original)
+    def fail_once(*args, **kwargs):
+        monkeypatch.setattr(owner, name, original)
         raise ConnectionResetError("the database went away mid-request")
 
-    monkeypatch.setattr(survey, "_update", fail_once)
+    monkeypatch.setattr(owner, name, fail_once)
     with pytest.raises(ConnectionResetError):
         client.post("/api/answers", json=body)
     stored = {a.scenario_id for a in rows(app, Answer)}
@@ -237,6 +240,9 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
     (respondent,) = rows(app, Respondent)
     if settles == "completion":
         assert retry.json()["done"] and respondent.completed_at is not None
+        with app.state.engine.connect() as connection:
+            assert rollups.stored_totals(connection) == rollups.recount(
+                connection, ATTENTION_ID)[0]
     else:
         assert respondent.attention_passed is (item["options"][0]["id"] == ATTENTION_CORRECT)
 
