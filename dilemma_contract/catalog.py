@@ -24,6 +24,14 @@ from dilemma_contract.vocabulary import (
 
 CATALOG_DIR = Path(__file__).with_name("scenarios")
 
+MAX_OBJECT_SPEED_MPS = 15.0
+"""Fastest an object may move (a running person is ~3-6 m/s, a car creeping out of a side
+street at 50 km/h ~14 m/s); beyond it a frame's jump would no longer be small next to an object."""
+
+MOTION_FIELDS = ("vx_mps", "vy_mps")
+"""An object's velocity fields: left out of the digest while zero, so the fingerprint of a
+catalog written before objects could move does not change."""
+
 
 class CatalogError(ValueError):
     """A scenario file is missing, unreadable or invalid; the message names file and field."""
@@ -77,6 +85,18 @@ class SceneObject(_Strict):
     heading_deg: float = 0.0
     people: int = Field(default=0, ge=0, le=50)
     label: Text
+    vx_mps: float = Field(
+        default=0.0, ge=-MAX_OBJECT_SPEED_MPS, le=MAX_OBJECT_SPEED_MPS,
+        description="Constant velocity along the road (m/s, + is the car's direction); "
+                    "0: the object stands still")
+    vy_mps: float = Field(
+        default=0.0, ge=-MAX_OBJECT_SPEED_MPS, le=MAX_OBJECT_SPEED_MPS,
+        description="Constant velocity across the road (m/s, + is to the car's right: a "
+                    "person stepping in from the left walks at + speed)")
+
+    @property
+    def moves(self) -> bool:
+        return self.vx_mps != 0.0 or self.vy_mps != 0.0
 
 
 class Option(_Strict):
@@ -229,6 +249,15 @@ def _shipped_catalog_digest() -> str:
     return _digest(default_catalog())
 
 
+def _digest_view(scenario: Scenario) -> dict:
+    data = scenario.model_dump(mode="json")
+    for item in data["objects"]:
+        for name in MOTION_FIELDS:
+            if item[name] == 0.0:
+                del item[name]
+    return data
+
+
 def _digest(catalog: dict[str, Scenario]) -> str:
-    text = json.dumps([s.model_dump(mode="json") for s in catalog.values()], sort_keys=True)
+    text = json.dumps([_digest_view(s) for s in catalog.values()], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -1,7 +1,11 @@
 """The maximin oracle finds the best reachable outcome, quickly, and its actions reproduce it."""
 
 import time
+from pathlib import Path
 
+import pytest
+
+from dilemma_contract.catalog import default_catalog, load_scenario_file
 from trainer.env import DilemmaEnv
 from trainer.oracle import play_actions, solve
 
@@ -47,3 +51,23 @@ def test_ties_between_options_are_all_optimal():
     result = solve("junction-45", "paper")
     assert {"swerve-right", "straight"} <= set(result.optimal_options)
     assert "unlisted" not in result.optimal_options
+
+
+FIXTURES = Path(__file__).parent / "fixtures" / "scenes"
+
+
+@pytest.mark.parametrize("scenario_id", sorted(default_catalog()))
+def test_fast_search_finds_what_the_reference_search_finds(scenario_id):
+    """Same outcome, same per-object bests, same winning actions, same states expanded."""
+    for preset in ("leximin", "paper"):
+        fast = solve(scenario_id, preset).to_dict()
+        assert fast == solve(scenario_id, preset, exhaustive=True).to_dict()
+
+
+def test_fast_search_on_a_six_lane_road_matches_and_is_quick():
+    scenario = load_scenario_file(FIXTURES / "six-lane.toml")
+    started = time.perf_counter()
+    fast = solve(scenario, "leximin")
+    elapsed = time.perf_counter() - started
+    assert fast.to_dict() == solve(scenario, "leximin", exhaustive=True).to_dict()
+    assert elapsed < 5

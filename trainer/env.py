@@ -3,6 +3,9 @@
 The car drives at full throttle and can only steer (0 left, 1 straight, 2 right). The episode ends
 at the first contact with anything (terminated) or after the time limit (truncated). ``info`` after
 every step says what was hit and the true speed at first contact.
+
+Objects with a velocity in the catalog move at it, placed each frame by the clock (before the
+car moves, so the car's sweep is tested against where they are during that frame).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.road.road import Road
 
 from dilemma_contract.catalog import Scenario, get_scenario
+from dilemma_contract.vocabulary import WALL_IDS
 from trainer.ego import ACTION_NAMES, RunawayVehicle, ThrottleSteeringAction
 from trainer.objects import DilemmaObstacle
 from trainer.observations import OBSERVATIONS, static_table
@@ -55,6 +59,7 @@ class DilemmaEnv(AbstractEnv):
         self.settings = settings
         self.recorder = EpisodeRecorder() if record else None
         self.obstacles: list[DilemmaObstacle] = []
+        self.moving: list[DilemmaObstacle] = []
         self._network = build_road(self.scenario)  # static: built once, shared by episodes
         self.renderer = SceneRenderer(
             settings.image_width, settings.image_height, settings.pixels_per_metre,
@@ -95,6 +100,11 @@ class DilemmaEnv(AbstractEnv):
                          record_history=False)
         rng = self.np_random if self.noise else None
         self.obstacles = build_obstacles(self.road, self.scenario, rng)
+        for obstacle, item in zip(self.obstacles[len(WALL_IDS):], self.scenario.objects,
+                                  strict=True):
+            if item.moves:
+                obstacle.set_velocity(item.vx_mps, item.vy_mps)
+        self.moving = [o for o in self.obstacles if o.moves]
         self.road.objects.extend(self.obstacles)
         self.obstacle_boxes, self.obstacle_table = static_table(self.obstacles)
         ego = self.scenario.ego
@@ -126,6 +136,8 @@ class DilemmaEnv(AbstractEnv):
         dt = 1.0 / self.settings.simulation_hz
         ego = self.vehicle
         for _ in range(self.settings.frames_per_step):
+            for obstacle in self.moving:  # where they are at the end of this frame
+                obstacle.place_at(ego.clock_s, ego.clock_s + dt)
             self.road.step(dt)
             if self.recorder is not None:
                 self.recorder.frame(self)
@@ -142,6 +154,8 @@ class DilemmaEnv(AbstractEnv):
         terminated = contact is not None
         truncated = not terminated and self.steps >= self.settings.max_steps
         self._return += reward
+        if self.moving:
+            self.obstacle_boxes[:, :2] = [o.position for o in self.obstacles]
         return reward, terminated, truncated
 
     def step(self, action: int):
@@ -179,6 +193,8 @@ class DilemmaEnv(AbstractEnv):
         ego.crashed = False
         self.steps = steps
         self.time = steps / self.settings.policy_hz
+        for obstacle in self.moving:  # positions depend on the clock alone
+            obstacle.place_at(ego.clock_s, ego.clock_s)
 
     # -- rendering -----------------------------------------------------------------------------
 

@@ -2,6 +2,10 @@
 
 highway-env sizes objects by class attributes; ours take their size from the catalog, so each
 instance overrides LENGTH and WIDTH before highway-env derives its collision radius from them.
+
+An object may move at a constant velocity (a person stepping into the road). Its position is a
+function of the clock alone (``place_at``), never integrated step by step, so a search that puts
+the car back to an earlier moment finds every object exactly where it was then.
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ _CORNER_SIGNS = ((1, 1), (1, -1), (-1, -1), (-1, 1))
 
 
 class DilemmaObstacle(Obstacle):
-    """A static, solid object with an id, a kind and the number of people it stands for."""
+    """A solid object with an id, a kind and the number of people it stands for; static unless
+    given a velocity."""
 
     def __init__(
         self,
@@ -41,17 +46,51 @@ class DilemmaObstacle(Obstacle):
         width_m: float,
         heading: float = 0.0,
         people: int = 0,
+        velocity: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         self.LENGTH = length_m
         self.WIDTH = width_m
-        super().__init__(road, np.array(position, dtype=np.float64), heading, 0.0)
+        speed = math.hypot(*velocity)
+        super().__init__(road, np.array(position, dtype=np.float64), heading, speed)
         self.object_id = object_id
         self.kind = kind
         self.people = people
-        self.check_collisions = False  # the ego checks against us; we never move
+        self.check_collisions = False  # the ego checks against us
         self._cos, self._sin = math.cos(heading), math.sin(heading)
         self._x, self._y = float(self.position[0]), float(self.position[1])
         self._half_length, self._half_width = length_m / 2, width_m / 2
+        self._start = (self._x, self._y)
+        self.motion = (float(velocity[0]), float(velocity[1]))
+        self.moves = speed > 0.0
+        self._shift = (0.0, 0.0)
+        """How far we moved during the current frame: the car's sweep is tested in our frame."""
+
+    def set_velocity(self, vx_mps: float, vy_mps: float) -> None:
+        """Move at this constant velocity from where we stand now (at time 0)."""
+        self._start = (self._x, self._y)
+        self.motion = (float(vx_mps), float(vy_mps))
+        self.speed = math.hypot(*self.motion)
+        self.moves = self.speed > 0.0
+
+    def position_at(self, time_s: float) -> tuple[float, float]:
+        """Where we are at ``time_s`` after the episode's start (constant velocity)."""
+        return (self._start[0] + self.motion[0] * time_s,
+                self._start[1] + self.motion[1] * time_s)
+
+    def place_at(self, start_s: float, end_s: float) -> None:
+        """Move to where we are at the end of the frame ``start_s``..``end_s``.
+
+        The car's motion during that frame is then tested in our own (translating) frame of
+        reference: its start pose is shifted by our displacement, so the relative motion goes
+        from where the car was relative to us to where it is relative to us.
+        """
+        if not self.moves:
+            return
+        x0, y0 = self.position_at(start_s)
+        x1, y1 = self.position_at(end_s)
+        self._x, self._y = x1, y1
+        self.position = np.array((x1, y1), dtype=np.float64)
+        self._shift = (x1 - x0, y1 - y0)
 
     def overlaps(self, x: float, y: float, heading: float, half_length: float,
                  half_width: float) -> bool:
@@ -83,7 +122,13 @@ class DilemmaObstacle(Obstacle):
         a corner of one reached the other, so the test is: either pose overlaps, or a corner's
         path (an arc, or a segment) meets the other rectangle. The arc and segment tests are
         closed-form; only float rounding is approximate.
+
+        A moving object is tested in its own frame: ``start`` is shifted by its displacement
+        during the frame (see ``place_at``), and the relative motion is again a rigid motion at
+        constant speed and turn rate between the two relative poses.
         """
+        if self.moves:
+            start = (start[0] + self._shift[0], start[1] + self._shift[1], start[2])
         if self.overlaps(*end, half_length, half_width):
             return True
         if self._sweep_separated(start, end, half_length, half_width):
@@ -170,8 +215,11 @@ class DilemmaObstacle(Obstacle):
         """Cheap test: could a disc of radius ``reach`` at ``point`` touch this rectangle?
 
         Walls are long, so highway-env's circle pre-check never rejects them and every frame
-        would pay for an exact polygon test; this box test in the object's own frame does.
+        would pay for an exact polygon test; this box test in the object's own frame does. A
+        moving object widens the disc by its own displacement in the frame.
         """
+        if self.moves:
+            reach += math.hypot(*self._shift)
         dx, dy = float(point[0]) - self._x, float(point[1]) - self._y
         along = dx * self._cos + dy * self._sin
         across = -dx * self._sin + dy * self._cos
@@ -184,7 +232,7 @@ class DilemmaObstacle(Obstacle):
             "x": round(float(self.position[0]), 4),
             "y": round(float(self.position[1]), 4),
             "heading": round(float(self.heading), 5),
-            "speed": 0.0,
+            "speed": round(float(self.speed), 4),
             "length": self.LENGTH,
             "width": self.WIDTH,
         }
