@@ -12,10 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
-from backend import analysis
+from backend import analysis, rollups
 from backend.compared_policies import ComparedPolicy, policy_decisions, pooled_ref
 from backend.dashboard_schemas import (
     ActivityReport,
@@ -177,29 +177,22 @@ def group_report(session: Session, ex: Exclusions, data_dir: Path,
                        policies={k: p.ref for k, p in compared.items()}, groups=groups)
 
 
-def _bucket(column, dialect: str):
-    if dialect == "postgresql":
-        return func.to_char(func.date_trunc("hour", column), "YYYY-MM-DD HH24:00")
-    return func.strftime("%Y-%m-%d %H:00", column)
-
-
 def activity_report(session: Session) -> ActivityReport:
     """Completed surveys per hour, the completion funnel (everyone, no exclusions) and how many
-    panel ids more than one respondent used."""
-    dialect = session.get_bind().dialect.name
-    bucket = _bucket(Respondent.completed_at, dialect)
-    timeline = [HourCount(hour=h, completed=int(c)) for h, c in session.execute(
-        select(bucket, func.count()).where(Respondent.completed_at.is_not(None))
-        .group_by(bucket).order_by(bucket))]
-    started_answering = select(Answer.respondent_id).distinct().subquery()
-    funnel = Funnel(
-        consented=session.scalar(select(func.count()).select_from(Respondent)),
-        tier1=session.scalar(select(func.count()).where(Respondent.tier1_at.is_not(None))),
-        answered_one=session.scalar(select(func.count()).select_from(started_answering)),
-        completed=session.scalar(select(func.count()).where(
-            Respondent.completed_at.is_not(None))),
-        passed_attention=session.scalar(select(func.count()).where(
-            Respondent.attention_passed.is_(True), Respondent.completed_at.is_not(None))))
+    panel ids more than one respondent used. What finished comes from the running totals; the
+    rest from the respondents alone (answers are probed only for the unfinished surveys, so the
+    cost follows the respondents, not the answers)."""
+    hours = rollups.completions_per_hour(session)
+    timeline = [HourCount(hour=h, completed=n) for h, n in sorted(hours.items())]
+    consented, tier1 = session.execute(
+        select(func.count(), func.count(Respondent.tier1_at))).one()
+    unfinished_answering = session.scalar(select(func.count()).where(
+        Respondent.completed_at.is_(None),
+        exists().where(Answer.respondent_id == Respondent.id)))
+    completed = rollups.people(session, require_attention=False).get("", 0)
+    funnel = Funnel(consented=consented, tier1=tier1,
+                    answered_one=completed + unfinished_answering, completed=completed,
+                    passed_attention=rollups.people(session, require_attention=True).get("", 0))
     repeated = (select(Respondent.participant_id)
                 .where(Respondent.participant_id.is_not(None))
                 .group_by(Respondent.participant_id).having(func.count() > 1).subquery())

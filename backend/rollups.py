@@ -11,7 +11,8 @@ Three measures, each kept apart by the attention check's result:
 - ``choice``: each dilemma's chosen option and the kind of object it hits (key
   ``scenario=option=kind``), for everyone (group ``''``) and for each tier-1 group stated;
 - ``people``: the respondent, for everyone and for each of their groups;
-- ``pattern``: their whole set of choices (the key lists them by scenario), for the kappas.
+- ``pattern``: their whole set of choices (the key lists them by scenario), for the kappas;
+- ``hour``: the UTC hour they finished in (``YYYY-MM-DD HH:00``), for the activity timeline.
 
 Contention: every row exists in ``ROLLUP_SHARDS`` copies and a respondent always writes the
 copy their random id picks, so two respondents finishing at once rarely wait on one row; the
@@ -24,6 +25,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 from sqlalchemy import Connection, bindparam, delete, func, select
 from sqlalchemy.dialects import postgresql, sqlite
@@ -37,7 +39,8 @@ ROLLUP_SHARDS = 16
 """Copies of every row: enough that 2 workers x a pool of connections rarely collide."""
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
 EVERYONE = ""
-CHOICE, PEOPLE, PATTERN = "choice", "people", "pattern"
+CHOICE, PEOPLE, PATTERN, HOUR = "choice", "people", "pattern", "hour"
+HOUR_FORMAT = "%Y-%m-%d %H:00"
 FIELD_SEPARATOR, CHOICE_SEPARATOR = "=", ","
 """Catalog ids are ``[a-z0-9-]`` and kinds ``[a-z]``, so neither separator occurs in one."""
 KEY_COLUMNS = ("measure", "attention_passed", "group_column", "group_value", "key", "shard")
@@ -46,6 +49,12 @@ KEY_COLUMNS = ("measure", "attention_passed", "group_column", "group_value", "ke
 def group_value(value: object) -> str:
     """A tier-1 answer as a group's name (``True`` -> ``true``)."""
     return str(value).lower()
+
+
+def hour_of(moment: datetime) -> str:
+    """The UTC hour of a time stored with a zone (PostgreSQL) or as UTC without one (SQLite)."""
+    aware = moment if moment.tzinfo else moment.replace(tzinfo=UTC)
+    return aware.astimezone(UTC).strftime(HOUR_FORMAT)
 
 
 def shard_of(respondent_id: str) -> int:
@@ -78,6 +87,8 @@ class Contribution:
     """tier-1 column -> group value, for the questions this respondent answered."""
     choices: tuple[Choice, ...]
     """Sorted by scenario; the attention check is not among them."""
+    hour: str
+    """When they finished (``hour_of``)."""
 
     @property
     def pattern(self) -> str:
@@ -85,23 +96,24 @@ class Contribution:
 
     @classmethod
     def of(cls, respondent_id: str, attention_passed: bool | None, profile: Mapping[str, object],
-           choices: Iterable[Choice]) -> Contribution:
+           choices: Iterable[Choice], completed_at: datetime) -> Contribution:
         return cls(respondent_id, bool(attention_passed),
                    {c: group_value(profile[c]) for c in GROUP_COLUMNS
                     if profile.get(c) is not None},
-                   tuple(sorted(choices, key=lambda c: c.scenario_id)))
+                   tuple(sorted(choices, key=lambda c: c.scenario_id)), hour_of(completed_at))
 
     @classmethod
     def stored(cls, row) -> Contribution:
-        """From a respondent row carrying ``answer_pattern`` and the tier-1 columns."""
+        """From a respondent row carrying ``answer_pattern``, ``completed_at`` and the tier-1
+        columns."""
         choices = [Choice.parse(k) for k in row.answer_pattern.split(CHOICE_SEPARATOR) if k]
-        return cls.of(row.id, row.attention_passed, row._mapping, choices)
+        return cls.of(row.id, row.attention_passed, row._mapping, choices, row.completed_at)
 
     def rows(self, sign: int) -> list[dict]:
         """The rows to add ``sign`` to, in the one order every writer uses."""
         shard = shard_of(self.respondent_id)
         groups = [(EVERYONE, ""), *sorted(self.groups.items())]
-        keys = [(PATTERN, EVERYONE, "", self.pattern)]
+        keys = [(PATTERN, EVERYONE, "", self.pattern), (HOUR, EVERYONE, "", self.hour)]
         for column, value in groups:
             keys.append((PEOPLE, column, value, ""))
             keys.extend((CHOICE, column, value, c.key) for c in self.choices)
@@ -163,6 +175,11 @@ def people(conn, require_attention: bool, group_column: str = EVERYONE) -> dict[
             sums(conn, PEOPLE, require_attention, group_column).items()}
 
 
+def completions_per_hour(conn) -> dict[str, int]:
+    """UTC hour -> surveys finished in it (attention check passed or not)."""
+    return {key: n for (_, _, key), n in sums(conn, HOUR, require_attention=False).items()}
+
+
 def patterns(conn, require_attention: bool) -> dict[tuple[Choice, ...], int]:
     """Each whole set of choices -> the finished respondents who gave it."""
     return {tuple(Choice.parse(k) for k in key.split(CHOICE_SEPARATOR) if k): n
@@ -209,7 +226,8 @@ def recount(conn: Connection, attention_id: str) -> tuple[Counter, dict[str, str
                     group_value(value[0]) if column else "",
                     Choice(sid, option, outcome).key)] += int(n)
     patterns_of = {rid: "" for rid in conn.scalars(select(RESPONDENTS.c.id).where(_FINISHED))}
-    passed_of = dict(conn.execute(select(RESPONDENTS.c.id, attention).where(_FINISHED)).all())
+    finished = {rid: (passed, at) for rid, passed, at in conn.execute(
+        select(RESPONDENTS.c.id, attention, RESPONDENTS.c.completed_at).where(_FINISHED))}
     current, keys = None, []
     rows = conn.execute(select(ANSWERS.c.respondent_id, ANSWERS.c.scenario_id,
                                ANSWERS.c.option_id, ANSWERS.c.outcome).select_from(_JOINED)
@@ -224,7 +242,9 @@ def recount(conn: Connection, attention_id: str) -> tuple[Counter, dict[str, str
     if current is not None:
         patterns_of[current] = _joined(keys)
     for rid, pattern in patterns_of.items():
-        totals[(PATTERN, bool(passed_of[rid]), EVERYONE, "", pattern)] += 1
+        passed, at = finished[rid]
+        totals[(PATTERN, bool(passed), EVERYONE, "", pattern)] += 1
+        totals[(HOUR, bool(passed), EVERYONE, "", hour_of(at))] += 1
     return totals, patterns_of
 
 

@@ -120,6 +120,10 @@ class NextOut(BaseModel):
     item: ItemOut | None
 
 
+class Tier1Out(SessionOut):
+    next: NextOut = Field(description="The first dilemma, saving the browser a round trip")
+
+
 class PolicyReplay(BaseModel):
     """What one trained policy did in a dilemma: a plain line and its 3D replay."""
 

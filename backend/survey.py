@@ -271,7 +271,8 @@ def _complete(conn: Connection, respondent: RespondentState, items: Mapping[str,
     chosen = [rollups.Choice(sid, oid, option.outcome) for sid, oid in answers.items()
               if sid in items and not items[sid].attention_check
               and (option := items[sid].option(oid)) is not None]
-    contribution = rollups.Contribution.of(respondent.id, passed, respondent.profile, chosen)
+    contribution = rollups.Contribution.of(respondent.id, passed, respondent.profile, chosen,
+                                           marks["completed_at"])
     done = conn.execute(_COMPLETE, {"respondent_key": respondent.id, **marks,
                                     "answer_pattern": contribution.pattern})
     if done.rowcount == 1:

@@ -230,8 +230,8 @@ $("tier1-form").addEventListener("submit", handled(async (event) => {
   };
   if (form.get("age_band")) body.age_band = form.get("age_band");
   if (form.get("country")) body.country = String(form.get("country")).toUpperCase();
-  await post("/api/tier1", body);
-  await nextDilemma();
+  const reply = await post("/api/tier1", body);
+  await nextDilemma(reply.next);
 }));
 
 $("dilemma-form").addEventListener("submit", handled(async (event) => {

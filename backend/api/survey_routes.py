@@ -47,6 +47,7 @@ from backend.schemas import (
     SessionStart,
     StudyOut,
     Tier1,
+    Tier1Out,
     refusals,
 )
 from backend.settings import Settings
@@ -107,11 +108,13 @@ async def set_locale(body: LocaleIn, connection: SurveyConnectionDep,
     return _session_out(respondent)
 
 
-@router.post("/tier1", response_model=SessionOut)
-async def submit_tier1(body: Tier1, connection: SurveyConnectionDep,
-                       respondent: RespondentDep) -> SessionOut:
+@router.post("/tier1", response_model=Tier1Out)
+async def submit_tier1(body: Tier1, connection: SurveyConnectionDep, respondent: RespondentDep,
+                       items: ItemsDep, settings: SettingsDep) -> Tier1Out:
+    """Store the questions about the respondent; the reply carries the first dilemma."""
     survey.set_tier1(connection, respondent, body.model_dump())
-    return _session_out(respondent)
+    return Tier1Out(**_session_out(respondent).model_dump(),
+                    next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
 
 
 @router.get("/next", response_model=NextOut)

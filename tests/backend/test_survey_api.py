@@ -217,9 +217,9 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
         answer_current(client)
     body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
             "time_to_answer_ms": 700}
-    # the completion fails at its last statement (the running totals), the attention check
-    # after its answer
-    owner, name = (survey.rollups, "apply") if settles == "completion" else (survey, "_update")
+    # a last answer fails at its last statement (the running totals), the attention check
+    # (when it is not last) after its answer
+    owner, name = (survey.rollups, "apply") if is_last else (survey, "_update")
     original = getattr(owner, name)
 
     def fail_once(*args, **kwargs):
@@ -495,3 +495,11 @@ def test_the_study_statement_comes_from_the_settings(settings, client):
             "contact": "study@lab.example", "ethics_reference": "REC-2026-042"}
     finally:
         application.state.engine.dispose()
+
+
+def test_the_tier1_reply_carries_the_first_dilemma(client):
+    start(client)
+    reply = client.post("/api/tier1", json=TIER1)
+    assert reply.status_code == 200, reply.text
+    assert reply.json()["stage"] == "dilemmas"
+    assert reply.json()["next"] == client.get("/api/next").json()

@@ -6,6 +6,9 @@
   per request) alternate ``--pairs`` times; answers/s, latency percentiles and the ratio to the
   bare insert pair by pair, median quoted. Under saturation latency is concurrency / throughput
   (Little's law), so the tail is measured open loop:
+- **dashboard**: open loop at 300 answers/s on a database preloaded with ``--preload``
+  finished surveys, alternately without and with a researcher's dashboard polling every
+  ``--poll-s`` seconds (every panel the page fetches); p99 compared pair by pair.
 - **open**: answers arrive as a Poisson process at each ``--rates`` (answers/s offered). Each
   arrival is an answer of a respondent waiting for their next dilemma, or a new respondent when
   none is waiting; its latency counts from when it was due (so a server that falls behind is
@@ -31,13 +34,15 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sqlalchemy import create_engine, text
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from backend.auth import RESEARCHER_COOKIE
+from backend.cookies import RESPONDENT_COOKIE
 from tests.backend.conftest import postgres_schema
 from tests.backend.live import LiveServer
 from tests.bench.interleaved import interleaved
@@ -56,10 +61,11 @@ class Connection:
     """A minimal keep-alive HTTP/1.1 client on asyncio streams: the load generator must cost
     far less CPU than the server it measures (httpx used ~80% of a core at this load)."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, cookie_name: str = RESPONDENT_COOKIE) -> None:
         self.port = port
         self.reader: asyncio.StreamReader | None = None
         self.writer: asyncio.StreamWriter | None = None
+        self.cookie_name = cookie_name
         self.cookie = ""
 
     async def request(self, method: str, path: str, body: dict | None = None
@@ -79,7 +85,7 @@ class Connection:
             name = name.lower()
             if name == "content-length":
                 length = int(value)
-            elif name == "set-cookie" and value.strip().startswith("dl_respondent="):
+            elif name == "set-cookie" and value.strip().startswith(self.cookie_name + "="):
                 self.cookie = value.strip().split(";")[0]
         data = await self.reader.readexactly(length) if length else b""
         return status, json.loads(data) if data else {}
@@ -120,8 +126,8 @@ class Respondent:
     async def start(self) -> None:
         await self.client.request("POST", "/api/session", {"consent": True})
         self.id = self.client.cookie.split("=", 1)[1].split(".")[0]
-        await self.client.request("POST", "/api/tier1", TIER1)
-        _, data = await self.client.request("GET", "/api/next")
+        _, reply = await self.client.request("POST", "/api/tier1", TIER1)
+        data = reply["next"]  # the reply carries the first dilemma, as the page uses it
         self.item = None if data["done"] else data["item"]
 
     async def answer(self, seen: Observed) -> None:
@@ -334,22 +340,107 @@ def open_loop(kind: str, args) -> list[str]:
     return lines
 
 
+# -- open loop while a researcher's dashboard polls --------------------------------------------
+
+DASHBOARD_PATHS = ("/api/agreement", "/api/agreement/groups", "/api/agreement/activity",
+                   "/api/agreement/training")
+"""What the dashboard page fetches on every poll (frontend/dashboard.js)."""
+RESEARCHER = ("bench@study.example", "bench-password-123")
+POLLED_RATE = 300.0
+POLLED_TOLERANCE = 1.2
+"""#15: the survey's open-loop p99 at 300/s within 20% of itself while the dashboard polls."""
+
+
+async def dashboard_poller(port: int, every_s: float, stop: asyncio.Event,
+                           polls: list[float]) -> None:
+    """A researcher's page: log in, then fetch every panel every ``every_s`` seconds."""
+    client = Connection(port, RESEARCHER_COOKIE)
+    status, _ = await client.request("POST", "/api/auth/login",
+                                     {"email": RESEARCHER[0], "password": RESEARCHER[1]})
+    assert status == 200, f"login: {status}"
+    while not stop.is_set():
+        started = time.perf_counter()
+        for path in DASHBOARD_PATHS:
+            status, _ = await client.request("GET", path)
+            assert status == 200, (path, status)
+        polls.append(time.perf_counter() - started)
+        with suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), every_s)
+    client.close()
+
+
+async def open_loop_polled(port: int, seconds: float, poll_s: float | None,
+                           polls: list[float]) -> Observed:
+    stop = asyncio.Event()
+    poller = (asyncio.create_task(dashboard_poller(port, poll_s, stop, polls))
+              if poll_s else None)
+    seen = await survey_open_loop(port, POLLED_RATE, seconds, seed=2)
+    stop.set()
+    if poller:
+        await poller
+    return seen
+
+
+def dashboard_polling(kind: str, args) -> list[str]:
+    """One database preloaded with ``--preload`` finished respondents (COPY, as the dashboard
+    bench does) and one server; open-loop runs at 300 answers/s alternate without and with a
+    dashboard polling every ``--poll-s``; the p99s are compared pair by pair."""
+    from backend.researchers import add_researcher
+    from backend.settings import Settings
+    from tests.bench.dashboard_speed import seed
+
+    lines: list[str] = []
+    polls: list[float] = []
+    with database(kind) as url, tempfile.TemporaryDirectory() as tmp, \
+            survey_server(url, Path(tmp)) as server:
+        schema = url.rsplit("%3D", 1)[1]
+        seed(schema, args.preload)
+        settings = Settings(environment="test", database_url=url, data_dir=Path(tmp),
+                            secret_key=secrets.token_hex(16))
+        add_researcher(settings, *RESEARCHER)
+
+        def run(poll_s: float | None) -> float:
+            seen = asyncio.run(open_loop_polled(server.port, args.seconds, poll_s, polls))
+            p99 = percentile_ms(seen.answer_latencies, 0.99)
+            lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
+                         f"answers/s served, p99 {p99:.1f} ms")
+            print(lines[-1], flush=True)
+            return p99
+
+        comparison = interleaved(
+            f"Open loop at {POLLED_RATE:.0f} answers/s offered, {kind}, "
+            f"{args.preload * 9:,} answers stored, a dashboard polling every "
+            f"{args.poll_s:.0f} s vs none", "p99 ms",
+            ("polled", lambda: run(args.poll_s)), ("alone", lambda: run(None)),
+            pairs=args.pairs, higher_is_better=False)
+    return [comparison.report(POLLED_TOLERANCE),
+            f"- one poll (all {len(DASHBOARD_PATHS)} panels): median "
+            f"{percentile_ms(polls, 0.5):.0f} ms, max {percentile_ms(polls, 1.0):.0f} ms "
+            f"over {len(polls)} polls", "- runs in order:", *lines]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--mode", choices=["saturated", "open", "both"], default="both")
+    parser.add_argument("--mode", choices=["saturated", "open", "dashboard", "both", "all"],
+                        default="all", help="both: saturated and open; all: and dashboard")
     parser.add_argument("--pairs", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--rates", default="100,200,500,1000")
+    parser.add_argument("--preload", type=int, default=111_112,
+                        help="dashboard mode: finished respondents stored first (x 9 answers)")
+    parser.add_argument("--poll-s", type=float, default=10.0)
     parser.add_argument("--databases", default="postgresql",
                         help="comma-separated: postgresql, sqlite")
     args = parser.parse_args()
     out: list[str] = []
     for kind in args.databases.split(","):
-        if args.mode in ("saturated", "both"):
+        if args.mode in ("saturated", "both", "all"):
             out += saturated(kind, args)
-        if args.mode in ("open", "both"):
+        if args.mode in ("open", "both", "all"):
             out += open_loop(kind, args)
+        if args.mode in ("dashboard", "all") and kind == "postgresql":
+            out += dashboard_polling(kind, args)
     print("\n".join(out))
 
 
