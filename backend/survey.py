@@ -20,7 +20,18 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 
-from sqlalchemy import Connection, bindparam, delete, func, insert, literal_column, select, update
+from sqlalchemy import (
+    JSON,
+    Connection,
+    bindparam,
+    delete,
+    func,
+    insert,
+    literal_column,
+    select,
+    text,
+    update,
+)
 from sqlalchemy.exc import IntegrityError
 
 from backend import rollups
@@ -260,6 +271,57 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
     respondent.answers[scenario_id] = option_id
     respondent.completed_at = marks.get("completed_at", respondent.completed_at)
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
+
+
+_IN_TURN = text("""
+WITH r AS (
+    SELECT id, locale, item_order, option_orders, tier1_at FROM respondents
+    WHERE id = :respondent_key AND tier1_at IS NOT NULL AND completed_at IS NULL
+), n AS (
+    SELECT count(*) AS answered FROM answers WHERE respondent_id = :respondent_key
+), stored AS (
+    INSERT INTO answers (respondent_id, scenario_id, option_id, outcome, position,
+                         time_to_answer_ms, locale, created_at)
+    SELECT r.id, CAST(:scenario_id AS text), :option_id, :outcome, n.answered, :time_ms,
+           r.locale, :now
+    FROM r, n
+    WHERE (r.item_order ->> CAST(n.answered AS integer)) = CAST(:scenario_id AS text)
+      AND n.answered + 1 < json_array_length(r.item_order)
+    ON CONFLICT DO NOTHING
+    RETURNING position
+)
+SELECT stored.position, r.locale, r.item_order, r.option_orders, r.tier1_at FROM stored, r
+""").columns(item_order=JSON, option_orders=JSON)
+"""An answer in turn, in one round trip (PostgreSQL): stored only if the respondent exists, gave
+tier 1, has not finished, and ``scenario_id`` is the item after the ones answered — and it is not
+their last (that one settles completion and the running totals, in a transaction)."""
+
+
+def record_in_turn(conn: Connection, respondent_id: str, items: Mapping[str, Item],
+                   scenario_id: str, option_id: str, time_ms: int
+                   ) -> tuple[Recorded, RespondentState] | None:
+    """The survey's hot path: most answers are the current dilemma's, neither the attention
+    check nor the last, so one statement both checks the turn and stores the answer (no load
+    first). None when it does not apply or stores nothing — a duplicate, an answer out of turn,
+    the last one, a withdrawn respondent, SQLite: ``record_answer`` then decides, with the
+    respondent loaded, exactly as for every answer before (its checks are the rules)."""
+    item = items.get(scenario_id)
+    option = item.option(option_id) if item is not None else None
+    if conn.dialect.name != "postgresql" or option is None or item.attention_check:
+        return None
+    row = conn.execute(_IN_TURN, {"respondent_key": respondent_id, "scenario_id": scenario_id,
+                                  "option_id": option_id, "outcome": option.outcome,
+                                  "time_ms": time_ms, "now": utcnow()}).first()
+    if row is None:
+        return None
+    order = row.item_order
+    answered = dict.fromkeys(order[:row.position + 1], "")  # which, not what: the next is known
+    respondent = RespondentState(respondent_id, row.locale, order, row.option_orders,
+                                 row.tier1_at, None, answered)
+    next_id = next((i for i in order[row.position + 1:] if i in items), None)
+    if next_id is None:  # only retired dilemmas were left: loading settles the completion
+        respondent = load_respondent(conn, respondent_id, items)
+    return Recorded(scenario_id, option_id, row.position, False, next_id), respondent
 
 
 def _complete(conn: Connection, respondent: RespondentState, items: Mapping[str, Item],

@@ -46,10 +46,26 @@ async def get_items(request: Request) -> dict[str, Item]:
     return request.app.state.items
 
 
+NO_SESSION = "session: no survey session; start one with POST /api/session"
 SessionDep = Annotated[Session, Depends(get_session)]
 SurveyConnectionDep = Annotated[Connection, Depends(get_survey_connection)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 ItemsDep = Annotated[dict[str, Item], Depends(get_items)]
+
+
+def respondent_id_from_cookie(request: Request, settings: Settings) -> str:
+    """The respondent the cookie names (its signature checked, the database not asked)."""
+    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                          settings.secret_key)
+    if respondent_id is None:
+        raise HTTPException(401, NO_SESSION)
+    return respondent_id
+
+
+def require_respondent(respondent: RespondentState | None) -> RespondentState:
+    if respondent is None:
+        raise HTTPException(401, NO_SESSION)
+    return respondent
 
 
 async def optional_respondent(request: Request, connection: SurveyConnectionDep,
@@ -64,9 +80,7 @@ async def optional_respondent(request: Request, connection: SurveyConnectionDep,
 async def current_respondent(
         respondent: Annotated[RespondentState | None, Depends(optional_respondent)]
 ) -> RespondentState:
-    if respondent is None:
-        raise HTTPException(401, "session: no survey session; start one with POST /api/session")
-    return respondent
+    return require_respondent(respondent)
 
 
 RespondentDep = Annotated[RespondentState, Depends(current_respondent)]

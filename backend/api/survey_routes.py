@@ -22,6 +22,8 @@ from backend.api.deps import (
     SessionDep,
     SettingsDep,
     SurveyConnectionDep,
+    require_respondent,
+    respondent_id_from_cookie,
 )
 from backend.cookies import (
     RESPONDENT_COOKIE,
@@ -150,12 +152,22 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None,
                                              "turn, or a changed answer (after the last one, "
                                              "every answer is locked)"}})
 async def submit_answer(body: AnswerIn, request: Request, response: Response,
-                        connection: SurveyConnectionDep, respondent: RespondentDep,
-                        items: ItemsDep, settings: SettingsDep) -> AnswerOut:
+                        connection: SurveyConnectionDep, items: ItemsDep,
+                        settings: SettingsDep) -> AnswerOut:
     """Store an answer; sending the same answer again stores nothing new (200). The reply
-    carries the next dilemma, saving the browser a round trip."""
-    recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
+    carries the next dilemma, saving the browser a round trip. An answer in turn is checked
+    and stored in one statement (``survey.record_in_turn``); any other is decided with the
+    respondent loaded."""
+    respondent_id = respondent_id_from_cookie(request, settings)
+    in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
                                     body.option_id, body.time_to_answer_ms)
+    if in_turn is not None:
+        recorded, respondent = in_turn
+    else:
+        respondent = require_respondent(
+            survey.load_respondent(connection, respondent_id, items))
+        recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
+                                        body.option_id, body.time_to_answer_ms)
     if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
     replays: list[PolicyReplay] = []

@@ -503,3 +503,25 @@ def test_the_tier1_reply_carries_the_first_dilemma(client):
     assert reply.status_code == 200, reply.text
     assert reply.json()["stage"] == "dilemmas"
     assert reply.json()["next"] == client.get("/api/next").json()
+
+
+def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, database_url):
+    """The hot path: checking the turn and storing the answer is one round trip; the answers
+    that settle something (the attention check, the last) or break a rule load the respondent."""
+    if not database_url.startswith("postgresql"):
+        pytest.skip("SQLite has no INSERT inside WITH: every answer loads the respondent first")
+    start(client)
+    client.post("/api/tier1", json=TIER1)
+    item = first_dilemma(client)
+    statements: list[str] = []
+    listener = lambda *args: statements.append(args[2])  # noqa: E731 (conn, cursor, statement…)
+    sa.event.listen(app.state.engine, "before_cursor_execute", listener)
+    try:
+        body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
+                "time_to_answer_ms": 900}
+        assert client.post("/api/answers", json=body).status_code == 201
+        assert len(statements) == 1, statements
+        assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
+        assert len(statements) > 2, "a duplicate is decided with the respondent loaded"
+    finally:
+        sa.event.remove(app.state.engine, "before_cursor_execute", listener)
