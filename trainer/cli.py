@@ -182,8 +182,14 @@ def _study_command(sub: argparse._SubParsersAction) -> None:
     register(sub)
 
 
+def _generate_command(sub: argparse._SubParsersAction) -> None:
+    from trainer.cli_generate import register
+
+    register(sub)
+
+
 _EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _training_commands, _study_command,
+    _training_commands, _study_command, _generate_command,
 ]
 
 
