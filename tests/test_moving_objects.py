@@ -76,3 +76,30 @@ def test_velocities_are_validated(tmp_path):
 
 def test_the_shipped_catalog_stands_still():
     assert not any(o.moves for s in default_catalog().values() for o in s.objects)
+
+
+def test_the_3d_replay_shows_the_pedestrian_walking():
+    """The pedestrian's body in the replay moves as the recording does; still objects send no
+    updates (the catalog's replays are what they were)."""
+    from trainer.replay_3d import decode_viser, studio
+
+    env = DilemmaEnv(SCENE, noise=False, record=True)
+    env.reset(seed=0)
+    while True:
+        *_, terminated, truncated, _ = env.step(1)
+        if terminated or truncated:
+            break
+    walker = next(o for o in SCENE.objects if o.moves)
+    with studio() as replay_studio:
+        decoded = decode_viser(replay_studio.convert(env.recording, realtime=False))
+    def positions(prefix: str) -> list:
+        return [m["position"] for _, m in decoded["messages"]
+                if m["type"] == "SetPositionMessage" and m.get("name", "").startswith(prefix)]
+
+    moved = positions(f"/objects/{walker.id}/body")
+    assert len(moved) > 3, "the body is moved frame by frame"
+    ys = [-p[1] for p in moved]  # the replay's y is the simulation's, mirrored
+    assert ys == sorted(ys) or ys == sorted(ys, reverse=True), "in one direction"
+    assert abs(ys[-1] - ys[0]) > 0.5, "far enough to see"
+    for still in (o.id for o in SCENE.objects if not o.moves):
+        assert len(positions(f"/objects/{still}")) == 1, f"{still} is placed once"

@@ -160,8 +160,11 @@ class ReplayStudio:
             scene.add_line_segments("/road/lanes", np.array(segments, dtype=np.float32),
                                     colors=PALETTE["lane"], thickness=0.15)
 
-    def _object(self, record: dict[str, Any]) -> None:
+    def _object(self, record: dict[str, Any]) -> list[tuple[Any, tuple[float, float, float]]]:
+        """Draw one object; returns its top-level nodes with their first positions (a moving
+        object's are shifted frame by frame)."""
         scene = self.server.scene
+        parts = []
         kind = record["kind"]
         wall = record["id"] in WALL_IDS
         key = "wall" if wall else kind
@@ -172,17 +175,37 @@ class ReplayStudio:
             people = max(1, round(record["width"] / 0.8)) if record["width"] > 1.5 else 1
             for k in range(people):
                 y = record["y"] - record["width"] / 2 + (k + 0.5) * record["width"] / people
-                scene.add_box(f"{name}/body{k}", color=PALETTE[key], dimensions=(0.45, 0.45,
-                              1.45), position=pos3d(record["x"], y, 0.725))
-                scene.add_icosphere(f"{name}/head{k}", radius=0.17, color=PALETTE[key],
-                                    position=pos3d(record["x"], y, 1.62))
+                body, head = pos3d(record["x"], y, 0.725), pos3d(record["x"], y, 1.62)
+                parts.append((scene.add_box(f"{name}/body{k}", color=PALETTE[key],
+                                            dimensions=(0.45, 0.45, 1.45), position=body), body))
+                parts.append((scene.add_icosphere(f"{name}/head{k}", radius=0.17,
+                                                  color=PALETTE[key], position=head), head))
         else:
-            scene.add_box(name, color=PALETTE[key], dimensions=(record["length"],
-                          record["width"], height), position=position,
-                          wxyz=_quaternion(record["heading"]))
+            parts.append((scene.add_box(name, color=PALETTE[key], dimensions=(
+                record["length"], record["width"], height), position=position,
+                wxyz=_quaternion(record["heading"])), position))
             if kind == "vehicle":
                 scene.add_box(f"{name}/cabin", color=_shade(PALETTE[key], CABIN_SHADE), dimensions=(
                     record["length"] * 0.5, record["width"] * 0.9, 0.6), position=(-0.2, 0, 1.0))
+        return parts
+
+    @staticmethod
+    def _move(parts: dict[str, list], labels: dict[str, Label], starts: dict[str, np.ndarray],
+              records: list[dict[str, Any]]) -> None:
+        """Shift the objects that moved since the first frame (a pedestrian stepping in), and
+        their labels with them; objects standing still send nothing."""
+        for record in records:
+            start = starts.get(record["id"])
+            if start is None:
+                continue
+            shift = np.asarray(pos3d(record["x"], record["y"], 0.0)) - start
+            if not shift.any():
+                continue
+            for handle, position in parts[record["id"]]:
+                handle.position = tuple(float(v) for v in np.asarray(position) + shift)
+            if record["id"] in labels:
+                label = labels[record["id"]]
+                label.position = tuple(float(v) for v in np.asarray(label.home) + shift)
 
     def _labels(self, records: list[dict[str, Any]], names: dict[str, str],
                 ego_y: float) -> dict[str, Label]:
@@ -222,8 +245,8 @@ class ReplayStudio:
         ego0 = first[0]
         objects = [o for o in first[1:] if o["id"] not in WALL_IDS]
         self._road(recording["road"])
-        for record in first[1:]:
-            self._object(record)
+        parts = {record["id"]: self._object(record) for record in first[1:]}
+        starts = {o["id"]: np.asarray(pos3d(o["x"], o["y"], 0.0)) for o in objects}
         labels = self._labels(objects, names, ego0["y"])
         shown = list(labels.values())
         ego = scene.add_box("/ego", color=PALETTE["ego"], dimensions=(ego0["length"],
@@ -253,6 +276,7 @@ class ReplayStudio:
             ego.wxyz = _quaternion(state["heading"])
             step = steps[min(len(steps) - 1, index // frames_per_step)] if steps else None
             hud.text = _hud_text(text, frame["t"], state["speed"] * 3.6, step, audience)
+            self._move(parts, labels, starts, frame["objects"][1:])
             if index > 0:
                 look_at, distance = shots.follow(look_at, distance, state, impact=False)
             self._camera(serializer, hud, look_at, distance)

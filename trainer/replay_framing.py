@@ -12,7 +12,7 @@ mirrored.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -144,6 +144,11 @@ class Label:
     anchor: str
     text: str
     shown_at: tuple[float, float, float] | None = None
+    home: tuple[float, float, float] = field(init=False)
+    """Where it was made (``position`` follows a moving object from there)."""
+
+    def __post_init__(self) -> None:
+        self.home = self.position
 
     @property
     def reach(self) -> tuple[float, float, float, float]:
