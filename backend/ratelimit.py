@@ -15,7 +15,7 @@ from __future__ import annotations
 import time
 from datetime import timedelta
 
-from sqlalchemy import Connection, Integer, Table, bindparam, delete, func, insert, select
+from sqlalchemy import Connection, Integer, Table, bindparam, delete, func, insert, literal, select
 
 from backend.models import LoginAddressAttempt, LoginAttempt, SessionStart, utcnow
 from backend.tokens import keyed_digest
@@ -33,10 +33,12 @@ class SlidingWindowLimit:
         self.last_prune = float("-inf")
         """When this process last pruned (monotonic seconds)."""
         key, at = table.c[key_column], table.c.at
-        recent = (select(func.count()).select_from(table)
-                  .where(key == bindparam("digest"),
-                         at >= bindparam("since", type_=at.type))
-                  .scalar_subquery())
+        # Counting stops at the limit: a busy address (a panel behind one proxy) costs at
+        # most ``limit`` index entries a check, not every event of its last window.
+        window = (select(literal(1)).select_from(table)
+                  .where(key == bindparam("digest"), at >= bindparam("since", type_=at.type))
+                  .limit(bindparam("limit", type_=Integer)).subquery())
+        recent = select(func.count()).select_from(window).scalar_subquery()
         self._record_unless_over = insert(table).from_select(
             [key_column, "at"],
             select(bindparam("digest", type_=key.type), bindparam("now", type_=at.type))

@@ -67,6 +67,8 @@ class Connection:
         self.writer: asyncio.StreamWriter | None = None
         self.cookie_name = cookie_name
         self.cookie = ""
+        self.address = ""
+        """Sent as X-Forwarded-For: the client this connection stands for."""
 
     async def request(self, method: str, path: str, body: dict | None = None
                       ) -> tuple[int, dict]:
@@ -77,6 +79,8 @@ class Connection:
                 f"Content-Length: {len(payload)}\r\nContent-Type: application/json\r\n")
         if self.cookie:
             head += f"Cookie: {self.cookie}\r\n"
+        if self.address:
+            head += f"X-Forwarded-For: {self.address}\r\n"
         self.writer.write(head.encode() + b"\r\n" + payload)
         status = int((await self.reader.readline()).split()[1])
         length = 0
@@ -120,6 +124,7 @@ class Respondent:
 
     def __init__(self, port: int) -> None:
         self.client = Connection(port)
+        self.client.address = "10.{}.{}.{}".format(*random.randbytes(3))
         self.id = ""
         self.item: dict | None = None
 
@@ -251,8 +256,10 @@ def database(kind: str) -> Iterator[str]:
 
 @contextmanager
 def survey_server(url: str, data_dir: Path) -> Iterator[LiveServer]:
+    # Each simulated respondent is a client of its own, as behind a reverse proxy that sends
+    # X-Forwarded-For (the session-start limit then counts each at its default)
     env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
-           "DATABASE_URL": url, "SESSION_STARTS_PER_MINUTE": "100000000"}  # one loopback address
+           "DATABASE_URL": url, "FORWARDED_ALLOW_IPS": "127.0.0.1"}
     server = LiveServer(env, workers=WORKERS).start()
     try:
         yield server
