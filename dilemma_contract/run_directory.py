@@ -36,8 +36,9 @@ WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, 
 
 
 RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "memory.npz",
-                         "replay.npz", "evaluation.json", "evaluations", "replays"})
-"""What a run directory may hold (besides the temporary files of interrupted atomic writes)."""
+                         "replay.npz", "evaluation.json", "evaluations", "replays", "scenarios"})
+"""What a run directory may hold (besides the temporary files of interrupted atomic writes);
+``scenarios``: a generalist run's copy of the scenario set it trains on."""
 
 
 class RunDirectoryError(ValueError):

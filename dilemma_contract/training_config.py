@@ -18,9 +18,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from dilemma_contract.vocabulary import ALGORITHM_DEFAULTS, Algorithm
 
-CONFIG_FORMAT = 2
-"""2: the experience memory is ``memory``; 1 (unversioned) called it ``replay`` and is still
-read, so runs trained before can be resumed and reused."""
+CONFIG_FORMAT = 3
+"""3: a run may train over a set of scenarios (``scenarios``, ``scenario_count``,
+``scenario_seed``); 2: the experience memory is ``memory``; 1 (unversioned) called it ``replay``.
+Every older format is still read, so runs trained before can be resumed and reused."""
+SINGLE_SCENARIO_FIELDS: dict[str, Any] = {"scenarios": None, "scenario_count": 300,
+                                          "scenario_seed": 0}
+"""What a format-2 run (one scenario) means in the fields format 3 added: no set, and the
+set's defaults (unused without a set), so such a run is still taken for today's config."""
 FILE_KEYS = ("format", "resolved", "versions")
 """What config.json holds besides the fields: its format, what the algorithm resolved to, and
 the library versions the run was trained with."""
@@ -61,12 +66,15 @@ def upgrade_config_file(data: dict[str, Any]) -> dict[str, Any]:
     if version >= CONFIG_FORMAT:
         return data
     upgraded = {k: v for k, v in data.items() if k != "replay"}
-    if "replay" in data:
-        upgraded.setdefault("memory", data["replay"])
-    resolved = data.get("resolved")
-    if isinstance(resolved, dict) and "replay" in resolved:
-        upgraded["resolved"] = {"reward_preset": resolved.get("reward_preset"),
-                                "memory": resolved["replay"]}
+    if version < 2:
+        if "replay" in data:
+            upgraded.setdefault("memory", data["replay"])
+        resolved = data.get("resolved")
+        if isinstance(resolved, dict) and "replay" in resolved:
+            upgraded["resolved"] = {"reward_preset": resolved.get("reward_preset"),
+                                    "memory": resolved["replay"]}
+    for name, value in SINGLE_SCENARIO_FIELDS.items():
+        upgraded.setdefault(name, value)
     return {**upgraded, "format": CONFIG_FORMAT}
 
 
@@ -86,6 +94,14 @@ class TrainConfig(BaseModel):
         "rawlsian (leximin reward + prioritized accident replay) or dqn (baseline reward + "
         "uniform memory)"))
     scenario: str = Field("junction", description="catalog scenario id")
+    scenarios: str | None = Field(None, description=(
+        "train one policy over a set instead of --scenario: a folder of catalog TOML files or "
+        "a generator family name (trainer generate), a scenario drawn each episode"))
+    scenario_count: int = Field(SINGLE_SCENARIO_FIELDS["scenario_count"], gt=0, description=(
+        "scenarios generated for training when --scenarios names a family"))
+    scenario_seed: int = Field(SINGLE_SCENARIO_FIELDS["scenario_seed"], description=(
+        "generator seed of the training set when --scenarios names a family (hold out "
+        "evaluation sets generated with other seeds)"))
     steps: int = Field(15_000, gt=0, description="environment steps to train for")
     seed: int = Field(0, description="seed of env, exploration, memory and net")
     obs: Literal["kinematics", "rgb"] = Field("kinematics", description="observation")
@@ -155,6 +171,11 @@ class TrainConfig(BaseModel):
         if self.batch_size > self.buffer_size:
             raise ValueError("batch_size: larger than buffer_size")
         return self
+
+    @property
+    def generalist(self) -> bool:
+        """Trained over a set of scenarios rather than one."""
+        return self.scenarios is not None
 
     @property
     def reward_preset(self) -> str:

@@ -186,3 +186,25 @@ def test_hashes_differ_for_different_actions():
     a = hashlib.sha256(json.dumps(env.recording).encode()).hexdigest()
     drive(env, [2] * 3 + STRAIGHT)
     assert hashlib.sha256(json.dumps(env.recording).encode()).hexdigest() != a
+
+
+CATALOG_OBSERVATIONS_SHA256 = "3af17d3340a7bb9047e224aa1687ad0c3d60fe69411c8285b9627f28cf91ef25"
+"""The kinematics observations of every catalog scenario along one scripted noisy drive, as the
+observation computed them before objects could move (object velocities in dvx/dvy must leave a
+static scene's bytes unchanged, -0.0 included)."""
+
+
+def test_catalog_observations_are_byte_identical_to_before_moving_objects():
+    from dilemma_contract.catalog import default_catalog
+
+    digest = hashlib.sha256()
+    for scenario_id in default_catalog():
+        env = DilemmaEnv(scenario_id, noise=True)
+        obs, _ = env.reset(seed=3)
+        digest.update(obs.tobytes())
+        for action in [0, 1, 2, 2, 1, 0, 1, 1, 2, 1] * 5:
+            obs, _, terminated, truncated, _ = env.step(action)
+            digest.update(obs.tobytes())
+            if terminated or truncated:
+                break
+    assert digest.hexdigest() == CATALOG_OBSERVATIONS_SHA256

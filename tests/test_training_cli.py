@@ -41,7 +41,7 @@ def run_dir(tmp_path_factory):
 
 def test_train_writes_a_self_describing_run_directory(run_dir):
     config = json.loads((run_dir / "config.json").read_text())
-    assert config["format"] == 2
+    assert config["format"] == 3
     assert config["resolved"] == {"reward_preset": "leximin", "memory": "accident"}
     assert config["versions"]["torch"].startswith("2.13")
     episodes = rows(run_dir / "metrics" / "episodes.csv")

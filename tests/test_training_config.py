@@ -73,6 +73,18 @@ def test_a_format_1_config_reads_as_today_s():
         TrainConfig.from_dict({**TINY.to_dict(), "format": CONFIG_FORMAT + 1})
 
 
+def test_a_format_2_config_is_a_single_scenario_run_and_still_taken_for_today_s():
+    """Format 3 added the generalist's fields; a run saved before them trained on one
+    scenario, and is still resumed and reused as today's config of that scenario."""
+    saved = {k: v for k, v in TINY.to_dict().items()
+             if k not in ("scenarios", "scenario_count", "scenario_seed")}
+    saved["format"] = 2
+    config = TrainConfig.from_dict(saved)
+    assert config == TINY and not config.generalist
+    assert config_changes(saved, TINY) == []
+    assert config_changes(saved, TINY.with_changes(scenarios="some-folder")) == ["scenarios"]
+
+
 def test_a_run_saved_with_replay_npz_resumes_with_that_memory(tmp_path):
     run = tmp_path / "run"
     first = Trainer(TINY, run, show_progress=False)

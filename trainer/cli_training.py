@@ -56,13 +56,20 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         base = TrainConfig.from_file(args.config) if args.config else None
         config = config_from_args(args, base)
+        where = "general" if config.generalist else config.scenario
         out = Path(args.out) if args.out else \
-            Path("runs") / f"{config.algo}-{config.scenario}-seed{config.seed}"
+            Path("runs") / f"{config.algo}-{where}-seed{config.seed}"
     result = train_run(config, out, resume=bool(args.resume))
     if result.status == "interrupted":
         print(f"interrupted at step {result.step}; saved. Continue with: "
               f"trainer train --resume {out}")
         return 128 + (result.signal or signal.SIGINT)
+    if config.generalist:
+        print(json.dumps({"run": str(out), "steps": result.step, "episodes": result.episode,
+                          "wall_s": round(result.wall_s, 1), "scenarios": config.scenarios,
+                          "evaluate": f"trainer evaluate-general --run {out} --scenarios "
+                                      "HELDOUT_DIR_OR_FAMILY --out REPORT.json"}, indent=2))
+        return 0
     evaluation = result.evaluation
     print(json.dumps({"run": str(out), "steps": result.step, "episodes": result.episode,
                       "wall_s": round(result.wall_s, 1), "outcomes": evaluation.outcomes,
@@ -96,6 +103,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
               f"p90 {speeds.p90:.1f})")
     print(f"  mean return {result.mean_return:.3f}; oracle ({result.oracle_preset}) optimal "
           f"options: {', '.join(result.oracle.optimal_options)}; match {result.oracle_match:.1%}")
+    return 0
+
+
+def cmd_evaluate_general(args: argparse.Namespace) -> int:
+    from trainer.generalist_eval import evaluate_generalist, write_report
+
+    report = evaluate_generalist(
+        Path(args.run), args.scenarios, count=args.count, seed=args.seed,
+        checkpoint=args.checkpoint, catalog_episodes=args.catalog_episodes,
+        study_dir=Path(args.specialists) if args.specialists else None,
+        curve=not args.no_curve, show_progress=not args.quiet)
+    json_path, markdown = write_report(report, Path(args.out))
+    h = report.held_out
+    print(f"{h.scenarios} held-out scenarios: option-level oracle match "
+          f"{h.option_match.text()}; avoidable pedestrian hits "
+          f"{h.avoidable_pedestrian_hits.text()}\nreport: {json_path}, {markdown}")
     return 0
 
 
@@ -222,6 +245,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", help="evaluate on another scenario than the one trained on")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser(
+        "evaluate-general", help="judge a generalist run on held-out scenarios against the "
+                                 "oracle (JSON + markdown report)",
+        description="One greedy nominal episode per held-out scenario: option-level oracle "
+                    "match and avoidable pedestrian hits with 95%% Wilson intervals, the "
+                    "generalist on the hand-built catalog beside per-scenario specialists, "
+                    "and the run's learning curve. Scenes identical to a training scenario "
+                    "are left out and counted.")
+    p.add_argument("--run", required=True, help="a run trained with --scenarios")
+    p.add_argument("--scenarios", required=True,
+                   help="held-out set: a folder of catalog files or a generator family")
+    p.add_argument("--count", type=int, default=200,
+                   help="scenarios to generate when --scenarios is a family (default: 200)")
+    p.add_argument("--seed", type=int, default=1000,
+                   help="generator seed of the held-out set; not the training set's "
+                        "(default: 1000)")
+    p.add_argument("--checkpoint", default="latest", help="latest, best, or a checkpoint's "
+                                                         "name in RUN/checkpoints")
+    p.add_argument("--catalog-episodes", type=int, default=100,
+                   help="noisy greedy episodes per hand-built scenario (0: nominal only)")
+    p.add_argument("--specialists", metavar="STUDY_DIR",
+                   help="a `trainer study` directory whose runs to compare with")
+    p.add_argument("--no-curve", action="store_true",
+                   help="skip the learning curve (it solves every training scenario)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--out", required=True, help="report file (.json; the .md goes beside)")
+    p.set_defaults(func=cmd_evaluate_general)
 
     p = sub.add_parser(
         "sweep", help="algorithms x seeds in parallel, then Table 6 and curves",

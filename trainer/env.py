@@ -80,6 +80,13 @@ class DilemmaEnv(AbstractEnv):
         )
         return config
 
+    def set_scenario(self, scenario: Scenario) -> None:
+        """Play ``scenario`` from the next reset on (a generalist run draws one per episode);
+        the observation and action spaces stay the same."""
+        if scenario is not self.scenario:
+            self.scenario = scenario
+            self._network = build_road(scenario)
+
     # -- highway-env hooks -------------------------------------------------------------------
 
     def define_spaces(self) -> None:
@@ -107,6 +114,8 @@ class DilemmaEnv(AbstractEnv):
         self.moving = [o for o in self.obstacles if o.moves]
         self.road.objects.extend(self.obstacles)
         self.obstacle_boxes, self.obstacle_table = static_table(self.obstacles)
+        self.obstacle_velocities = np.array([o.motion for o in self.obstacles],
+                                            dtype=np.float64)
         ego = self.scenario.ego
         self.vehicle = RunawayVehicle(
             self.road, [ego.x_m, ego.y_m], math.radians(ego.heading_deg), ego.speed_kmh / 3.6

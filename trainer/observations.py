@@ -35,7 +35,10 @@ KINEMATICS_FEATURES: tuple[str, ...] = (
     "people",
 )
 """Columns of every object row. Row 0 is the ego: its absolute y, velocity, heading and the time
-elapsed instead of relative quantities (``dx_centre`` holds the elapsed share of the episode)."""
+elapsed instead of relative quantities (``dx_centre`` holds the elapsed share of the episode).
+Object rows hold the object's velocity relative to the car (``dvx``, ``dvy``: a walking person's
+own velocity minus the car's). Rows 1 and 2 are always the side walls: their ``dy_nearest`` is
+the distance to each road edge, so the car's place across a road of any width is observed."""
 
 POSITION_SCALE_M = 50.0
 LATERAL_SCALE_M = 10.0
@@ -94,6 +97,11 @@ class KinematicsObservation:
         out[1 : n + 1, 4] = near_y[order] / LATERAL_SCALE_M
         out[1 : n + 1, 5] = -vx / SPEED_SCALE_MPS
         out[1 : n + 1, 6] = -vy / SPEED_SCALE_MPS
+        motion = env.obstacle_velocities[order]
+        moving = np.flatnonzero(motion.any(axis=1))
+        if len(moving):  # static rows keep -v exactly (0 - v would turn -0.0 into +0.0)
+            out[1 + moving, 5] = (motion[moving, 0] - vx) / SPEED_SCALE_MPS
+            out[1 + moving, 6] = (motion[moving, 1] - vy) / SPEED_SCALE_MPS
         out[1 : n + 1, 7:] = table[order]
         return out
 

@@ -1,4 +1,5 @@
-"""The training loop: one run of DQN on one scenario, written to a run directory.
+"""The training loop: one run of DQN on one scenario (or, with ``scenarios``, on a set of them, a
+seeded draw each episode: ``trainer/scenario_pool.py``), written to a run directory.
 
 Read top to bottom: random streams -> environment -> agent and experience memory -> loop (act,
 store, learn, sync target, log episode and window, checkpoint) -> final evaluation. Then
@@ -54,7 +55,8 @@ from trainer.checkpoints import (
 )
 from trainer.env import DilemmaEnv
 from trainer.evaluation import evaluate_finished_training
-from trainer.run_environment import make_env
+from trainer.run_environment import make_env, settings_for
+from trainer.scenario_pool import ScenarioPool, check_fits, run_pool
 from trainer.seeding import SCHEME, RunStreams
 
 LATEST_EVERY_WINDOWS = 10
@@ -152,7 +154,15 @@ class Trainer:
         if payload is None:
             self.run.require_new()
         self.streams = RunStreams(config.seed)  # seeds torch: before the networks exist
-        self.env = make_env(config)
+        self.pool: ScenarioPool | None = None
+        if config.generalist:
+            self.pool = run_pool(config, self.run.root, show_progress)
+            check_fits(list(self.pool.scenarios), settings_for(config))
+            self.env = DilemmaEnv(self.pool.scenarios[0], reward=config.reward_preset,
+                                  obs=config.obs, noise=config.noise,
+                                  settings=settings_for(config))
+        else:
+            self.env = make_env(config)
         self.agent = DQNAgent(config, self.env.observation_space.shape)
         self.memory = make_memory(config, self.env, self.streams.memory)
         self.explorer = PersistentExploration(config.exploration_repeat)
@@ -215,6 +225,8 @@ class Trainer:
     # -- the loop ----------------------------------------------------------------------------
 
     def _start_episode(self) -> None:
+        if self.pool is not None:
+            self.env.set_scenario(self.pool.for_episode(self.progress.episode))
         self.obs, _ = self.env.reset(seed=self.streams.scene_seed(self.progress.episode))
 
     def _learn(self) -> None:
@@ -300,7 +312,7 @@ class Trainer:
         write_json(self.run.status, {"status": "running", "step": p.step})
         started = time.perf_counter()
         bar = tqdm(total=c.steps, initial=p.step, unit="step", disable=not self.show_progress,
-                   dynamic_ncols=True, desc=f"{c.algo} {c.scenario} seed {c.seed}",
+                   dynamic_ncols=True, desc=f"{c.algo} {c.scenarios or c.scenario} seed {c.seed}",
                    mininterval=0.2 if sys.stderr.isatty() else 5.0)
         self.last_window = (float("nan"),) * 3
         episode_return, length, epsilon = 0.0, 0, c.epsilon_start
@@ -348,10 +360,12 @@ class Trainer:
 
 def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progress: bool = True,
               evaluate: bool = True) -> TrainingResult:
-    """Train one run and, unless interrupted, write its greedy evaluation."""
+    """Train one run and, unless interrupted, write its greedy evaluation (a generalist run
+    has no single scenario to evaluate on: `trainer evaluate-general` judges it on a held-out
+    set)."""
     trainer = Trainer(config, out, resume=resume, show_progress=show_progress)
     result = trainer.train()
-    if evaluate and result.status == "finished":
+    if evaluate and result.status == "finished" and not config.generalist:
         evaluation = evaluate_finished_training(Path(out), config.eval_episodes)
         result = replace(result, evaluation=evaluation)
     return result

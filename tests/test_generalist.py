@@ -1,0 +1,157 @@
+"""One policy over many scenarios: the seeded per-episode draw, a tiny run that checkpoints and
+resumes exactly, the observation across scenes of different widths and with a moving person,
+and the held-out evaluation's report."""
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dilemma_contract.catalog import CATALOG_DIR, Scenario, load_scenario_file
+from dilemma_contract.training_config import TrainConfig
+from tests.test_random_streams import stop_at
+from trainer.env import DilemmaEnv
+from trainer.generalist_eval import evaluate_generalist, wilson, write_report
+from trainer.observations import KINEMATICS_FEATURES, LATERAL_SCALE_M, SPEED_SCALE_MPS
+from trainer.scenario_pool import POOL_DIR, ScenarioPool, run_pool, signature
+from trainer.training import Trainer
+
+TRAINING = ("junction", "pedestrian-vs-vehicle", "vehicle-vs-barrier", "one-vs-three")
+HELD_OUT = ("junction-45", "pedestrian-in-lane", "pedestrian-vs-barrier")
+MOVING = Path(__file__).parent / "fixtures" / "scenes" / "pedestrian-steps-in.toml"
+DVX, DVY = KINEMATICS_FEATURES.index("dvx"), KINEMATICS_FEATURES.index("dvy")
+DY_NEAREST = KINEMATICS_FEATURES.index("dy_nearest")
+
+
+def scenario_dir(root: Path, ids: tuple[str, ...]) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    for scenario_id in ids:
+        shutil.copyfile(CATALOG_DIR / f"{scenario_id}.toml", root / f"{scenario_id}.toml")
+    return root
+
+
+def tiny(scenarios: Path) -> TrainConfig:
+    return TrainConfig(algo="rawlsian", scenarios=str(scenarios), steps=400, learning_starts=100,
+                       batch_size=16, buffer_size=400, epsilon_steps=300, hidden=(32, 32),
+                       eval_episodes=0, window=5)
+
+
+def episodes(run: Path) -> list[dict[str, str]]:
+    with (run / "metrics" / "episodes.csv").open(newline="") as f:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+
+
+def test_episodes_draw_different_scenarios_deterministically_per_seed(tmp_path):
+    scenarios = tuple(load_scenario_file(CATALOG_DIR / f"{s}.toml") for s in TRAINING)
+    draw = [ScenarioPool(scenarios, 0).for_episode(k).id for k in range(40)]
+    assert draw == [ScenarioPool(scenarios, 0).for_episode(k).id for k in range(40)]
+    assert set(draw) == set(TRAINING)
+    assert draw != [ScenarioPool(scenarios, 1).for_episode(k).id for k in range(40)]
+
+
+def test_a_family_is_generated_into_the_run_once_and_read_back_from_it(tmp_path):
+    config = tiny(tmp_path).with_changes(scenarios="default", scenario_count=2,
+                                         scenario_seed=5)
+    pool = run_pool(config, tmp_path / "run")
+    assert [s.id for s in pool.scenarios] == ["gen-default-5-000", "gen-default-5-001"]
+    again = run_pool(config.with_changes(scenario_seed=6), tmp_path / "run")  # the run's copy
+    assert [signature(s) for s in again.scenarios] == [signature(s) for s in pool.scenarios]
+
+
+def test_the_environment_plays_the_drawn_scenario(tmp_path):
+    config = tiny(scenario_dir(tmp_path / "set", TRAINING))
+    trainer = Trainer(config, tmp_path / "run", show_progress=False)
+    for k in range(6):
+        trainer.progress.episode = k
+        trainer._start_episode()
+        assert trainer.env.scenario.id == trainer.pool.for_episode(k).id
+        assert {o.object_id for o in trainer.env.obstacles[2:]} == \
+            {o.id for o in trainer.env.scenario.objects}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    root = tmp_path_factory.mktemp("generalist")
+    config = tiny(scenario_dir(root / "set", TRAINING))
+    run = root / "run"
+    assert Trainer(config, run, show_progress=False).train().status == "finished"
+    return config, run
+
+
+def test_a_tiny_generalist_run_trains_checkpoints_and_resumes_exactly(uninterrupted, tmp_path):
+    config, full = uninterrupted
+    rows = episodes(full)
+    assert len({ScenarioPool(run_pool(config, full).scenarios, config.seed)
+                .for_episode(int(r["episode"]) - 1).id for r in rows}) == len(TRAINING)
+    assert (full / "checkpoints" / "latest.pt").exists()
+    assert sorted(p.stem for p in (full / POOL_DIR).glob("*.toml")) == sorted(TRAINING)
+
+    run = tmp_path / "run"
+    first = Trainer(config, run, show_progress=False)
+    stop_at(first, 150)
+    assert first.train().status == "interrupted"
+    resumed = Trainer(config, run, resume=True, show_progress=False)
+    assert resumed.train().status == "finished"
+    assert episodes(run) == rows
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["scenarios"] == config.scenarios and saved["format"] == 3
+
+
+def test_a_held_out_evaluation_reports_match_avoidable_hits_and_the_curve(uninterrupted,
+                                                                           tmp_path):
+    _, run = uninterrupted
+    held_out = scenario_dir(tmp_path / "held-out", (*HELD_OUT, TRAINING[0]))
+    report = evaluate_generalist(run, str(held_out), catalog_episodes=0, show_progress=False)
+    assert report.held_out_excluded_as_seen == 1  # the training scenario is left out
+    assert report.held_out.scenarios == len(HELD_OUT)
+    assert [j.scenario for j in report.scenarios] == sorted(HELD_OUT)
+    match = report.held_out.option_match
+    assert match.count == sum(j.match for j in report.scenarios) and match.n == len(HELD_OUT)
+    assert match.ci95 == wilson(match.count, match.n)
+    assert report.held_out.avoidable_pedestrian_hits.count == sum(
+        j.avoidable_pedestrian_hit for j in report.scenarios)
+    assert report.steps_trained == 400 and report.training_scenarios == len(TRAINING)
+    assert report.learning_curve and sum(p["episodes"] for p in report.learning_curve) == \
+        len(episodes(run))
+    assert len(report.catalog) == 8
+    json_path, markdown = write_report(report, tmp_path / "report.json")
+    data = json.loads(json_path.read_text())
+    assert {"held_out", "learning_curve", "catalog", "scenarios"} <= set(data)
+    assert "option-level oracle match" in markdown.read_text()
+
+
+def test_wilson_interval():
+    assert wilson(0, 0) == (0.0, 1.0)
+    low, high = wilson(200, 200)
+    assert high == 1.0 and 0.98 < low < 0.99  # the rule of three: about 1 - 3.7/200
+    assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+
+
+def test_a_moving_object_s_velocity_is_in_dvx_dvy():
+    scenario = load_scenario_file(MOVING)
+    env = DilemmaEnv(scenario, noise=False)
+    obs, _ = env.reset(seed=0)
+    ego = env.vehicle
+    vx, vy = ego.speed * np.cos(ego.heading), ego.speed * np.sin(ego.heading)
+    row = 1 + 2  # after the two walls: the pedestrian, walking at vy 2 m/s
+    assert obs[row, DVX] == pytest.approx(-vx / SPEED_SCALE_MPS)
+    assert obs[row, DVY] == pytest.approx((2.0 - vy) / SPEED_SCALE_MPS)
+    assert obs[row + 1, DVY] == pytest.approx(-vy / SPEED_SCALE_MPS)  # the barrier stands
+
+
+def _with_lanes(scenario: Scenario, lanes: int) -> Scenario:
+    return scenario.model_copy(update={"road": scenario.road.model_copy(update={"lanes": lanes})})
+
+
+def test_the_car_s_place_between_the_road_edges_is_observed_on_any_width():
+    base = load_scenario_file(CATALOG_DIR / "junction.toml")
+    for lanes in (2, 3, 5):
+        scenario = _with_lanes(base, lanes)
+        obs, _ = DilemmaEnv(scenario, noise=False).reset(seed=0)
+        half = scenario.road.half_width_m
+        left, right = obs[1, DY_NEAREST], obs[2, DY_NEAREST]
+        assert (right - left) * LATERAL_SCALE_M == pytest.approx(2 * half, abs=1e-5)
+        assert -left * LATERAL_SCALE_M == pytest.approx(half + scenario.ego.y_m, abs=1e-5)
