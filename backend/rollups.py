@@ -27,8 +27,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
-from sqlalchemy import Connection, bindparam, delete, func, select
-from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy import Connection, bindparam, delete, func, select, text
+from sqlalchemy.dialects import sqlite
 
 from backend.models import Answer, Respondent, RollupCount
 
@@ -124,20 +124,32 @@ class Contribution:
                 for m, col, value, key in sorted(keys)]
 
 
-def _upsert(dialect: str):
-    module = postgresql if dialect == "postgresql" else sqlite
-    statement = module.insert(ROLLUPS)
+def _upsert():
+    statement = sqlite.insert(ROLLUPS)
     return statement.on_conflict_do_update(index_elements=list(KEY_COLUMNS),
                                            set_={"n": ROLLUPS.c.n + statement.excluded.n})
 
 
-_UPSERTS = {name: _upsert(name) for name in ("postgresql", "sqlite")}
-"""Built once per dialect (building a statement per request costs more than running it)."""
+_UPSERT = _upsert()
+"""SQLite: one statement run per row (executemany), built once."""
+_UPSERT_ARRAYS = text(f"""
+INSERT INTO rollup_counts ({", ".join(KEY_COLUMNS)}, n)
+SELECT * FROM unnest(CAST(:measure AS text[]), CAST(:attention_passed AS boolean[]),
+                     CAST(:group_column AS text[]), CAST(:group_value AS text[]),
+                     CAST(:key AS text[]), CAST(:shard AS smallint[]), CAST(:n AS bigint[]))
+ON CONFLICT ({", ".join(KEY_COLUMNS)}) DO UPDATE SET n = rollup_counts.n + excluded.n
+""")
+"""PostgreSQL: every row in one statement, as one array per column (a fixed shape, so it is
+prepared once; one statement per row cost ~4 ms more per finished survey)."""
 
 
 def apply(conn: Connection, contribution: Contribution, sign: int = 1) -> None:
-    """Add (1) or take away (-1) one finished survey, in the caller's transaction: one batch."""
-    conn.execute(_UPSERTS[conn.dialect.name], contribution.rows(sign))
+    """Add (1) or take away (-1) one finished survey, in the caller's transaction."""
+    rows = contribution.rows(sign)
+    if conn.dialect.name == "postgresql":
+        conn.execute(_UPSERT_ARRAYS, {c: [r[c] for r in rows] for c in (*KEY_COLUMNS, "n")})
+    else:
+        conn.execute(_UPSERT, rows)
 
 
 # -- reading ---------------------------------------------------------------------------------
