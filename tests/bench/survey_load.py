@@ -105,6 +105,8 @@ class Observed:
     start_latencies: list[float] = field(default_factory=list)
     acked: list[tuple[str, str]] = field(default_factory=list)
     elapsed: float = 0.0
+    refused: int = 0
+    """Arrivals whose connection the server reset or refused (beyond its capacity)."""
 
     @property
     def rate(self) -> float:
@@ -211,6 +213,12 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) ->
     every: list[Respondent] = []
 
     async def arrival(due: float) -> None:
+        try:
+            await served(due)
+        except (ConnectionError, asyncio.IncompleteReadError, OSError):
+            seen.refused += 1
+
+    async def served(due: float) -> None:
         if waiting:
             respondent = waiting.pop()
         else:
@@ -339,6 +347,8 @@ def open_loop(kind: str, args) -> list[str]:
                             f"{'met' if first < FIRST_REQUEST_FLOOR_MS[1] else 'NOT met'}")
         if lost or duplicated:
             verdicts.append(f"LOST {lost}, DUPLICATED {duplicated}")
+        if seen.refused:
+            verdicts.append(f"{seen.refused} arrivals' connections reset or refused")
         lines.append(f"| {rate:,.0f} | {seen.rate:,.0f} | "
                      f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms | {p99:.1f} ms | "
                      f"{percentile_ms(seen.answer_latencies, 1.0):.1f} ms | {first:.1f} ms | "
