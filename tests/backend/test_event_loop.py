@@ -27,7 +27,10 @@ EMAIL, PASSWORD = "loop@study.example", "event-loop-password"
 SURVEY_WITHIN_S = 0.1
 """How fast a survey request must be answered while the dashboard computes."""
 HEAVY_S = 0.3
-"""How long one /api/agreement must take for the test to mean something."""
+"""How long one heavy report must take for the test to mean something."""
+HEAVY_REPORT = "/api/agreement?min_answer_ms=1"
+"""A time threshold: counted by scanning every answer, the one view of the agreement that grows
+with the study (the default one reads the running totals)."""
 RESPONDENTS_STEP = 20_000
 MAX_RESPONDENTS = 160_000
 DASHBOARD_CLIENTS = 2
@@ -73,10 +76,10 @@ def heavy_study(engine: Engine, researcher: httpx.Client) -> float:
     while True:
         load_study(engine, RESPONDENTS_STEP, first=loaded)
         loaded += RESPONDENTS_STEP
-        took = timed(researcher, "/api/agreement")
+        took = timed(researcher, HEAVY_REPORT)
         if took >= HEAVY_S:
             return took
-        assert loaded < MAX_RESPONDENTS, f"/api/agreement takes {took:.3f} s on {loaded} people"
+        assert loaded < MAX_RESPONDENTS, f"{HEAVY_REPORT} takes {took:.3f} s on {loaded} people"
 
 
 class Dashboards:
@@ -91,7 +94,7 @@ class Dashboards:
     def _keep_asking(self) -> None:
         with httpx.Client(base_url=self.url, cookies=self.cookies, timeout=60) as client:
             while not self._stop.is_set():
-                self.took.append(timed(client, "/api/agreement"))
+                self.took.append(timed(client, HEAVY_REPORT))
 
     def __enter__(self) -> Dashboards:
         for thread in self._threads:
