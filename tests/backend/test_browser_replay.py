@@ -171,6 +171,10 @@ def test_a_player_off_screen_pauses_and_a_hidden_or_stopped_one_is_gone(browser,
     time.sleep(1.0)
     assert slider_value(frame) == held, "off screen, it stays paused"
     page.evaluate("() => window.scrollTo(0, 0)")
+    # the observer reports the player back on screen after a frame or two; hidden before that,
+    # it would see no change (off screen -> hidden) and rightly do nothing
+    page.evaluate("() => new Promise((done) => requestAnimationFrame(() => "
+                  "requestAnimationFrame(() => setTimeout(done, 300))))")
 
     page.evaluate("() => { document.getElementById('player').hidden = true; }")
     wait_for(lambda: page.locator("#player iframe").count() == 0, timeout=10)
