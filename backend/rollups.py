@@ -37,8 +37,8 @@ RESPONDENTS = Respondent.__table__
 ANSWERS = Answer.__table__
 ROLLUP_SHARDS = 16
 """Copies of every row: enough that 2 workers x a pool of connections rarely collide
-(tests/bench/rollup_contention.py: 3.5x the finished surveys/s of one copy when all choose
-alike)."""
+(tests/bench/rollup_contention.py, all choosing alike: 1.95x the finished surveys/s of one
+copy)."""
 GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country")
 EVERYONE = ""
 CHOICE, PEOPLE, PATTERN, HOUR = "choice", "people", "pattern", "hour"
@@ -140,7 +140,7 @@ SELECT * FROM unnest(CAST(:measure AS text[]), CAST(:attention_passed AS boolean
 ON CONFLICT ({", ".join(KEY_COLUMNS)}) DO UPDATE SET n = rollup_counts.n + excluded.n
 """)
 """PostgreSQL: every row in one statement, as one array per column (a fixed shape, so it is
-prepared once; one statement per row cost ~4 ms more per finished survey)."""
+prepared once; one statement per row cost ~2 ms more per finished survey)."""
 
 
 def apply(conn: Connection, contribution: Contribution, sign: int = 1) -> None:
