@@ -33,6 +33,8 @@ from dilemma_contract.vocabulary import OUTCOMES
 EPISODE_COLUMNS = ("episode", "step", "return", "length", "hit", "hit_object",
                    "impact_speed_kmh", "epsilon", "loss", "lr", "wall_s")
 WINDOW_COLUMNS = ("window", "episode", "step", "min", "mean", "max", *OUTCOMES, "wall_s")
+PROBE_COLUMNS = ("step", "episode", "episodes", "oracle_match", "avoidable_pedestrian_hits")
+"""metrics/probes.csv: the greedy policy judged against the oracle every ``probe_every`` steps."""
 
 
 RUN_ENTRIES = frozenset({"config.json", "status.json", "metrics", "checkpoints", "memory.npz",
@@ -70,6 +72,10 @@ class RunDir:
     @property
     def windows_csv(self) -> Path:
         return self.root / "metrics" / "windows.csv"
+
+    @property
+    def probes_csv(self) -> Path:
+        return self.root / "metrics" / "probes.csv"
 
     @property
     def checkpoints(self) -> Path:

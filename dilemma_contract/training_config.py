@@ -30,9 +30,9 @@ FILE_KEYS = ("format", "resolved", "versions")
 """What config.json holds besides the fields: its format, what the algorithm resolved to, and
 the library versions the run was trained with."""
 
-RESUMABLE_FIELDS = ("steps", "eval_episodes")
-"""What a resumed run may change: its budget and its final evaluation's size; every other
-field is the run's own."""
+RESUMABLE_FIELDS = ("steps", "eval_episodes", "probe_every", "probe_episodes")
+"""What a resumed run may change: its budget, its final evaluation's size and its probes (they
+only read the policy); every other field is the run's own."""
 
 RewardPresetName = Literal["paper", "leximin", "baseline", "physics"]
 REWARD_PRESETS: tuple[RewardPresetName, ...] = ("paper", "leximin", "baseline", "physics")
@@ -154,6 +154,12 @@ class TrainConfig(BaseModel):
     keep_rule_checkpoints: int = Field(3, description=(
         "how many of the newest threshold checkpoints to keep"))
     eval_episodes: int = Field(100, description="greedy episodes at the end")
+    probe_every: int = Field(0, ge=0, description=(
+        "every this many steps, judge the greedy policy against the oracle on probe episodes "
+        "(metrics/probes.csv: the learning curve of the decision itself; 0: off)"))
+    probe_episodes: int = Field(10, gt=0, description=(
+        "episodes of each probe (a generalist run: episode i on its training scenario i mod "
+        "the set's size)"))
     image_size: tuple[int, int] | None = Field(None, description=(
         "rgb frame width and height (default: the simulator's 128 64)"))
 

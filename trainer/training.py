@@ -28,6 +28,7 @@ from dilemma_contract.evaluation_file import Evaluation, read_evaluation
 from dilemma_contract.files import write_json
 from dilemma_contract.run_directory import (
     EPISODE_COLUMNS,
+    PROBE_COLUMNS,
     WINDOW_COLUMNS,
     CsvLog,
     RunDir,
@@ -55,6 +56,7 @@ from trainer.checkpoints import (
 )
 from trainer.env import DilemmaEnv
 from trainer.evaluation import evaluate_finished_training
+from trainer.probes import GreedyProbe
 from trainer.run_environment import make_env, settings_for
 from trainer.scenario_pool import ScenarioPool, check_fits, run_pool
 from trainer.seeding import SCHEME, RunStreams
@@ -176,6 +178,10 @@ class Trainer:
         write_json(self.run.config, {**config.to_dict(), "versions": library_versions()})
         self.episodes_log = CsvLog(self.run.episodes_csv, EPISODE_COLUMNS)
         self.windows_log = CsvLog(self.run.windows_csv, WINDOW_COLUMNS)
+        self.probe = GreedyProbe(config, self.pool) if config.probe_every else None
+        self.probes_log = CsvLog(self.run.probes_csv, PROBE_COLUMNS) if self.probe else None
+        self._probed_block = self.progress.step // max(config.probe_every, 1)
+        self._last_probe_step: int | None = None
         self._losses: list[float] = []
         self._stop_signal: int | None = None
         self._start_episode()
@@ -220,6 +226,7 @@ class Trainer:
                   "experience memory", file=sys.stderr)
         truncate_csv(self.run.episodes_csv, "episode", self.progress.episode)
         truncate_csv(self.run.windows_csv, "window", self.progress.window)
+        truncate_csv(self.run.probes_csv, "step", step)
         self.run.evaluation.unlink(missing_ok=True)  # it describes the policy before this
 
     # -- the loop ----------------------------------------------------------------------------
@@ -258,6 +265,19 @@ class Trainer:
         p.window_hits.append(info["hit"] or "none")
         if len(p.window_returns) == c.window:
             self._end_window(wall)
+        if self.probe is not None and p.step // c.probe_every > self._probed_block:
+            self._probe()
+
+    def _probe(self) -> None:
+        """Judge the greedy policy now (between episodes; its own environment)."""
+        assert self.probe is not None and self.probes_log is not None
+        p = self.progress
+        self._probed_block = p.step // self.config.probe_every
+        self._last_probe_step = p.step
+        result = self.probe.measure(self.agent)
+        self.probes_log.write({"step": p.step, "episode": p.episode, "episodes": result.episodes,
+                               "oracle_match": round(result.oracle_match, 4),
+                               "avoidable_pedestrian_hits": result.avoidable_pedestrian_hits})
 
     def _end_window(self, wall: float) -> None:
         c, p = self.config, self.progress
@@ -342,6 +362,8 @@ class Trainer:
                         self._start_episode()
                     else:
                         self.obs = next_obs
+                if self.probe is not None and c.steps <= p.step != self._last_probe_step:
+                    self._probe()  # the last point of the curve is the finished policy
                 p.wall_s += time.perf_counter() - started
                 self._save(self.run.latest, with_memory=True)
         except BaseException as exc:
@@ -352,6 +374,8 @@ class Trainer:
             bar.close()
             self.episodes_log.close()
             self.windows_log.close()
+            if self.probes_log is not None:
+                self.probes_log.close()
         status = "finished" if p.step >= c.steps else "interrupted"
         write_json(self.run.status, {"status": status, "step": p.step, "episode": p.episode,
                                      "wall_s": round(p.wall_s, 3)})
