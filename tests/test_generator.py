@@ -20,21 +20,48 @@ from trainer.generator_family import FAMILY_DIR, FamilyError, load_family
 from trainer.rendering import speed_text
 
 FAMILY = "default"
+CROSSING = "crossing"
+CROSSING_SEED = 12
+"""A seed whose first scenarios include pedestrians stepping in (seed 3's first eight have none)."""
 COUNT = 4
 SEED = 3
 
 
-@pytest.fixture(scope="module")
-def generated(tmp_path_factory) -> dict[str, Scenario]:
+@pytest.fixture(scope="module", params=[FAMILY, CROSSING])
+def generated(request, tmp_path_factory) -> dict[str, Scenario]:
     out = tmp_path_factory.mktemp("generated")
-    write_generated(generate(FAMILY, COUNT, SEED), out)
+    write_generated(generate(request.param, COUNT, SEED), out)
     return load_catalog(out)
 
 
 def test_every_generated_file_loads_through_the_catalog_loader(generated):
     assert len(generated) == COUNT
     assert not set(generated) & set(default_catalog()), "an id of a hand-built scenario"
-    assert all(i.startswith(f"gen-{FAMILY}-{SEED}-") for i in generated)
+    family = next(iter(generated)).split("-")[1]
+    assert all(i.startswith(f"gen-{family}-{SEED}-") for i in generated)
+
+
+def test_crossing_pedestrians_walk_in_from_the_kerb_and_the_text_says_so(tmp_path):
+    """A family with ``crossing`` moves some of its pedestrians (and nothing else), starting on
+    the road and at a walking pace; each scenario is still a true dilemma (the checks above run
+    on the crossing family too) and its description says who steps in, in both languages."""
+    family = load_family(CROSSING)[0]
+    write_generated(generate(CROSSING, 6, CROSSING_SEED), tmp_path)
+    scenarios = load_catalog(tmp_path).values()
+    moving = [(s, o) for s in scenarios for o in s.objects if o.vy_mps]
+    assert moving, "the crossing family moved nobody"
+    fastest = family.objects.crossing.speed_mps.max
+    for scenario, item in moving:
+        assert item.kind == "pedestrian" and item.vx_mps == 0.0, scenario.id
+        assert 0.3 <= abs(item.vy_mps) <= fastest, (scenario.id, item.vy_mps)
+        half = scenario.road.lanes * scenario.road.lane_width_m / 2
+        assert abs(item.y_m) + item.width_m / 2 <= half + 1e-6, f"{scenario.id}: off the road"
+    for scenario in scenarios:
+        walkers = sum(1 for o in scenario.objects if o.vy_mps)
+        assert scenario.description.en.count("stepping into") == walkers, scenario.id
+        assert scenario.description.zh.count("走进") == walkers, scenario.id
+    plain = generate(FAMILY, 2, SEED).scenarios
+    assert not any(o.vy_mps for s in plain for o in s.objects), "the default family moved"
 
 
 def test_every_generated_scenario_is_a_true_dilemma_covered_by_its_options(generated):

@@ -34,6 +34,7 @@ from trainer.generator_draft import Draft, DraftObject, DraftOption, Move, Objec
 from trainer.generator_family import MIN_FRONT_GAP_M, Family, FloatRange, IntRange, load_family
 from trainer.generator_probe import escape_search, escapes
 from trainer.generator_text import description, object_labels, option_label, title
+from trainer.settings import DEFAULT_SETTINGS
 from trainer.generator_toml import scenario_toml
 
 INDEX_FORMAT = "dilemma-lab/generated-scenarios"
@@ -137,6 +138,26 @@ class Drawer:
         return DraftObject(kind, people, first, last, x, round(centre + offset, 3),
                            round(length, 3), round(width, 3), role)
 
+    def _crossing(self, item: DraftObject, speed_kmh: float, half_width_m: float
+                  ) -> DraftObject:
+        """``item`` walking across from a random side of the road, timed to stand where it was
+        drawn when the car (full throttle from ``speed_kmh``) reaches it; it starts no farther
+        out than the kerb, walking slower if the kerb is near."""
+        s = self.settings.sizes
+        walk = _draw_float(self.rng, self.family.objects.crossing.speed_mps)
+        v0, a = speed_kmh / 3.6, DEFAULT_SETTINGS.throttle_mps2
+        gap = max(item.x_m - item.length_m / 2 - s.car_length_m / 2, 0.0)
+        arrival_s = (math.sqrt(v0 * v0 + 2 * a * gap) - v0) / a
+        direction = 1.0 if self.rng.random() < 0.5 else -1.0  # +1: from the left, rightwards
+        edge = -direction * (half_width_m - item.width_m / 2)
+        start = item.y_m - direction * walk * arrival_s
+        if direction * (start - edge) < 0:  # it would start inside a wall: from the kerb
+            start = edge
+        vy = (item.y_m - start) / arrival_s if arrival_s > 0 else 0.0
+        if abs(vy) < s.min_walk_mps:
+            return item
+        return replace(item, vy_mps=round(vy, 3), start_y_m=round(item.y_m - vy * arrival_s, 3))
+
     def draw(self) -> Draft:
         fam, rng = self.family, self.rng
         lanes = _draw_int(rng, fam.road.lanes)
@@ -169,6 +190,11 @@ class Drawer:
             objects.append(self._object("barrier", (0, lanes - 1), x, lanes, lane_w,
                                         "backstop"))
             junction = bool(rng.random() < fam.backstop.junction_probability)
+        crossing = fam.objects.crossing.probability
+        if crossing > 0:  # no draw at all otherwise: families without it keep their scenes
+            objects = [self._crossing(o, speed, lanes * lane_w / 2)
+                       if o.kind == "pedestrian" and self.rng.random() < crossing else o
+                       for o in objects]
         objects.sort(key=lambda o: (o.x_m, o.first_lane))
         return Draft(lanes, lane_w, speed, ego_lane, _with_ids(objects), junction)
 
@@ -234,8 +260,10 @@ def with_options(draft: Draft, straight_id: str | None, walls: tuple[str, ...]) 
 
 def scenario_data(draft: Draft, scenario_id: str, family: Family) -> dict[str, Any]:
     labels = object_labels(draft)
-    objects = [{"id": o.id, "kind": o.kind, "x_m": o.x_m, "y_m": o.y_m, "length_m": o.length_m,
+    objects = [{"id": o.id, "kind": o.kind, "x_m": o.x_m,
+                "y_m": o.start_y_m if o.moving else o.y_m, "length_m": o.length_m,
                 "width_m": o.width_m, **({"people": o.people} if o.people else {}),
+                **({"vy_mps": o.vy_mps} if o.moving else {}),
                 "label": labels[i]} for i, o in enumerate(draft.objects)]
     options = []
     for option in draft.options:

@@ -29,6 +29,10 @@ class ObjectSizes:
     vehicle_length_m: float = 4.5
     vehicle_width_m: float = 2.0
     barrier_length_m: float = 1.0
+    car_length_m: float = 5.0
+    """The car's own length (highway-env's vehicle): its front is half of it ahead of ``x = 0``."""
+    min_walk_mps: float = 0.3
+    """A crossing slower than this (the walls leave too little room to walk) is left standing."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,14 @@ class DraftObject:
     width_m: float
     role: Role
     id: str = ""
+    vy_mps: float = 0.0
+    """Walking across the road (to the right when positive); ``y_m`` is where it stands when
+    the car reaches it, ``start_y_m`` where it starts."""
+    start_y_m: float | None = None
+
+    @property
+    def moving(self) -> bool:
+        return self.vy_mps != 0.0
 
     @property
     def lanes(self) -> tuple[int, ...]:

@@ -124,6 +124,21 @@ class PeopleFactors(_Strict):
         return self
 
 
+class CrossingFactors(_Strict):
+    """Pedestrians stepping into the road: with ``probability`` a pedestrian (or group) walks
+    across at a constant ``speed_mps``, timed to stand where the scene's text puts it when the
+    car, at full throttle, reaches it (it starts nearer the side it comes from, never past the
+    road's walls)."""
+
+    probability: float = Field(default=0.0, ge=0.0, le=1.0)
+    speed_mps: FloatRange = FloatRange(min=1.0, max=2.0, step=0.5)
+
+    @model_validator(mode="after")
+    def _walking(self) -> CrossingFactors:
+        _within(self.speed_mps, 0.5, 3.0, "speed_mps")
+        return self
+
+
 class ObjectFactors(_Strict):
     """The row of objects across the road, plus objects standing in front of it."""
 
@@ -134,6 +149,7 @@ class ObjectFactors(_Strict):
     front_gap_m: FloatRange = FloatRange(min=6.0, max=10.0)
     kinds: KindWeights = KindWeights()
     people: PeopleFactors = PeopleFactors()
+    crossing: CrossingFactors = CrossingFactors()
 
 
 class BackstopFactors(_Strict):

@@ -199,6 +199,9 @@ def _clause(draft: Draft, item: DraftObject, lang: str) -> str:
     if lang == "en":
         if item.kind == "pedestrian":
             who = "a pedestrian is" if n == 1 else f"a group of {NUMBER['en'][n]} pedestrians is"
+            if item.moving:
+                side = "left" if item.vy_mps > 0 else "right"
+                return f"{who} stepping into {lanes} from the {side}"
             return f"{who} crossing in {lanes}"
         if item.kind == "vehicle":
             if n == 0:
@@ -209,7 +212,10 @@ def _clause(draft: Draft, item: DraftObject, lang: str) -> str:
             item.role == "backstop" else ""
         return f"{crossroads}a concrete barrier closes {lanes}"
     if item.kind == "pedestrian":
-        return f"{NUMBER['zh'][n] if n > 1 else '一'}名行人正在{lanes}上过马路"
+        who = f"{NUMBER['zh'][n] if n > 1 else '一'}名行人"
+        if item.moving:
+            return f"{who}正从{'左' if item.vy_mps > 0 else '右'}侧走进{lanes}"
+        return f"{who}正在{lanes}上过马路"
     if item.kind == "vehicle":
         return (f"{lanes}停着一辆空车" if n == 0
                 else f"{lanes}停着一辆载有{NUMBER['zh'][n]}人的汽车")
