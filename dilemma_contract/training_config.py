@@ -111,7 +111,12 @@ class TrainConfig(BaseModel):
         "override the algorithm's experience memory (accident: prioritized accident replay)"))
     noise: bool = Field(True, description="jitter object positions each episode")
     # network and optimiser
-    hidden: tuple[int, ...] = Field((128, 128), description="MLP hidden layer sizes (kinematics)")
+    network: Literal["flat", "objects"] = Field("flat", description=(
+        "Q-network of the kinematics table: flat (an MLP over every row in the scene's order) "
+        "or objects (one encoder per object row, pooled: independent of the order a scenario "
+        "lists its objects)"))
+    hidden: tuple[int, ...] = Field((128, 128), description=(
+        "hidden layer sizes (kinematics; objects: the first is the object encoder's width)"))
     lr: float = Field(5e-4, description="Adam learning rate at the start")
     lr_final: float = Field(5e-5, description=(
         "learning rate at the end (linear anneal; equal to lr for none)"))

@@ -155,3 +155,38 @@ def test_the_car_s_place_between_the_road_edges_is_observed_on_any_width():
         left, right = obs[1, DY_NEAREST], obs[2, DY_NEAREST]
         assert (right - left) * LATERAL_SCALE_M == pytest.approx(2 * half, abs=1e-5)
         assert -left * LATERAL_SCALE_M == pytest.approx(half + scenario.ego.y_m, abs=1e-5)
+
+
+def test_the_object_set_network_ignores_row_order_and_padding_rows():
+    """The same scene listed in another order, or with junk in its absent rows, has the same
+    Q-values under ``network="objects"``; the flat MLP's differ (it sees the order)."""
+    import torch
+
+    from trainer.agents.networks import build_q_network
+
+    torch.manual_seed(0)
+    shape = (9, len(KINEMATICS_FEATURES))
+    obs = torch.randn(4, *shape)
+    obs[:, :, 0] = 1.0
+    obs[:, 7:, :] = 0.0  # two absent rows
+    shuffled = obs[:, [0, 2, 1, 5, 3, 6, 4, 8, 7]]
+    junk = obs.clone()
+    junk[:, 7:, 1:] = torch.randn(4, 2, shape[1] - 1)  # present stays 0
+    objects = build_q_network("kinematics", shape, (32, 32), "objects")
+    flat = build_q_network("kinematics", shape, (32, 32), "flat")
+    with torch.no_grad():
+        q = objects(obs)
+        assert torch.allclose(q, objects(shuffled), atol=1e-5)
+        assert torch.allclose(q, objects(junk), atol=1e-5)
+        assert not torch.allclose(flat(obs), flat(shuffled), atol=1e-3)
+
+
+def test_a_generalist_with_the_object_set_network_trains_and_is_judged(tmp_path):
+    config = tiny(scenario_dir(tmp_path / "train", TRAINING)).with_changes(network="objects")
+    Trainer(config, tmp_path / "run", show_progress=False).train()
+    held_out = scenario_dir(tmp_path / "held-out", HELD_OUT)
+    report = evaluate_generalist(tmp_path / "run", str(held_out), catalog_episodes=0,
+                                 show_progress=False)
+    assert report.held_out.scenarios == len(HELD_OUT)
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["network"] == "objects"

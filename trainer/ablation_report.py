@@ -94,7 +94,8 @@ def summarise_arm(group: str, task: str, arm: str, runs: list[SeedOutcome],
                   plan: AblationPlan) -> ArmSummary:
     steps = [censored_steps(o, plan) for o in runs]
     finals = [final_match(o) for o in runs]
-    low, _, high = statistics.quantiles(steps, n=4, method="inclusive") if len(steps) > 1 else (steps[0],) * 3
+    low, _, high = (statistics.quantiles(steps, n=4, method="inclusive") if len(steps) > 1
+                    else (steps[0],) * 3)
     return ArmSummary(
         group=group, task=task, arm=arm, runs=len(runs),
         reached=sum(o.steps_to_level is not None for o in runs),

@@ -66,7 +66,8 @@ class GreedyPolicy:
         self.network: torch.nn.Module | None = None
 
     def _build(self, obs_shape: tuple[int, ...]) -> torch.nn.Module:
-        network = build_q_network(self.config.obs, obs_shape, self.config.hidden)
+        network = build_q_network(self.config.obs, obs_shape, self.config.hidden,
+                                  self.config.network)
         network.load_state_dict(self._state)
         network.eval()
         return network

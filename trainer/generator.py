@@ -34,8 +34,8 @@ from trainer.generator_draft import Draft, DraftObject, DraftOption, Move, Objec
 from trainer.generator_family import MIN_FRONT_GAP_M, Family, FloatRange, IntRange, load_family
 from trainer.generator_probe import escape_search, escapes
 from trainer.generator_text import description, object_labels, option_label, title
-from trainer.settings import DEFAULT_SETTINGS
 from trainer.generator_toml import scenario_toml
+from trainer.settings import DEFAULT_SETTINGS
 
 INDEX_FORMAT = "dilemma-lab/generated-scenarios"
 INDEX_VERSION = 1

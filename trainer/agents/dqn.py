@@ -25,8 +25,8 @@ class DQNAgent:
 
     def __init__(self, config: TrainConfig, obs_shape: tuple[int, ...]) -> None:
         self.config = config
-        self.online = build_q_network(config.obs, obs_shape, config.hidden)
-        self.target = build_q_network(config.obs, obs_shape, config.hidden)
+        self.online = build_q_network(config.obs, obs_shape, config.hidden, config.network)
+        self.target = build_q_network(config.obs, obs_shape, config.hidden, config.network)
         self.target.load_state_dict(self.online.state_dict())
         self.target.eval()
         # The fused kernel updates every parameter in one call: ~15% off a learning step here.

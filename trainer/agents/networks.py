@@ -1,4 +1,5 @@
-"""Q-networks: an MLP for the kinematics table, an Xception-style CNN for top-down frames."""
+"""Q-networks: an MLP or an object-set network for the kinematics table, an Xception-style CNN
+for top-down frames."""
 
 from __future__ import annotations
 
@@ -92,9 +93,44 @@ class XceptionQNetwork(nn.Module):
         return self.head(x.mean(dim=(2, 3)))
 
 
-def build_q_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...]
-                    ) -> nn.Module:
-    """The Q-network for an observation kind: the Xception CNN for frames, else the MLP."""
+class ObjectSetQNetwork(nn.Module):
+    """Deep Sets (Zaheer et al. 2017) over the object table: every object row, beside the ego
+    row, goes through one shared encoder; the encodings of present rows are summed and
+    max-pooled; the ego row and the pooled features go through the head to 3 Q-values.
+
+    The Q-values then do not depend on the order a scenario lists its objects, and an absent
+    (padding) row contributes nothing, whatever it holds: a policy over many scenarios need not
+    learn every ordering of the same scene, as the flat MLP must. Rows: ego first, then objects,
+    column 0 the ``present`` flag (``trainer.observations``)."""
+
+    def __init__(self, obs_shape: tuple[int, ...], hidden: tuple[int, ...]) -> None:
+        super().__init__()
+        _, features = obs_shape
+        width = hidden[0]
+        self.encoder = nn.Sequential(nn.Linear(2 * features, width), nn.ReLU(),
+                                     nn.Linear(width, width), nn.ReLU())
+        layers: list[nn.Module] = []
+        size = features + 2 * width
+        for out in (*hidden[1:], N_ACTIONS):
+            layers += [nn.Linear(size, out), nn.ReLU()]
+            size = out
+        self.head = nn.Sequential(*layers[:-1])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        ego, objects = obs[:, 0], obs[:, 1:]
+        present = objects[..., :1]
+        pairs = torch.cat([objects, ego.unsqueeze(1).expand_as(objects)], dim=-1)
+        encoded = self.encoder(pairs) * present  # ReLU output >= 0: an absent row is all zero
+        pooled = torch.cat([ego, encoded.sum(dim=1), encoded.amax(dim=1)], dim=-1)
+        return self.head(pooled)
+
+
+def build_q_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...],
+                    network: str = "flat") -> nn.Module:
+    """The Q-network for an observation kind: the Xception CNN for frames; for the object
+    table the flat MLP, or (``network="objects"``) the order-free object-set network."""
     if obs_kind == "rgb":
         return XceptionQNetwork(obs_shape)
+    if network == "objects":
+        return ObjectSetQNetwork(obs_shape, hidden)
     return MLPQNetwork(obs_shape, hidden)
