@@ -26,14 +26,17 @@ ALPHA = 0.05
 BOOTSTRAP_RESAMPLES = 2_000
 
 
-def bootstrap_ci(values: list[float], seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean (a fixed seed: the report is stable)."""
+def bootstrap_ci(values: list[float], seed: int = 0, statistic: str = "mean"
+                 ) -> tuple[float, float]:
+    """95% percentile bootstrap interval of the mean or median (a fixed seed: the report is
+    stable)."""
     if not values:
         return (float("nan"), float("nan"))
     rng = np.random.default_rng(seed)
     data = np.asarray(values, dtype=float)
-    means = rng.choice(data, size=(BOOTSTRAP_RESAMPLES, len(data))).mean(axis=1)
-    return (round(float(np.percentile(means, 2.5)), 4), round(float(np.percentile(means, 97.5)), 4))
+    samples = rng.choice(data, size=(BOOTSTRAP_RESAMPLES, len(data)))
+    stats = np.median(samples, axis=1) if statistic == "median" else samples.mean(axis=1)
+    return (round(float(np.percentile(stats, 2.5)), 4), round(float(np.percentile(stats, 97.5)), 4))
 
 
 def censored_steps(outcome: SeedOutcome, plan: AblationPlan) -> int:
@@ -72,6 +75,8 @@ class Comparison(BaseModel):
     steps_median_accident: float
     steps_median_uniform: float
     steps_median_difference: float
+    """Median over pairs of accident minus uniform steps (negative: accident replay faster)."""
+    steps_difference_ci95: tuple[float, float]
     steps_p: float | None
     final_mean_accident: float
     final_mean_uniform: float
@@ -147,7 +152,8 @@ def compare(group: str, reward: str, by_key: dict[tuple, SeedOutcome], plan: Abl
         group=group, reward=reward, pairs=len(pairs),
         steps_median_accident=float(statistics.median(steps_a)) if pairs else 0.0,
         steps_median_uniform=float(statistics.median(steps_u)) if pairs else 0.0,
-        steps_median_difference=median_difference, steps_p=steps_p,
+        steps_median_difference=median_difference,
+        steps_difference_ci95=bootstrap_ci(differences, statistic="median"), steps_p=steps_p,
         final_mean_accident=round(float(np.mean(final_a)), 4) if pairs else 0.0,
         final_mean_uniform=round(float(np.mean(final_u)), 4) if pairs else 0.0,
         final_p=final_p,
@@ -216,14 +222,17 @@ def report_markdown(report: AblationReport, command: str) -> str:
         "scenario), mean over runs with a 95% bootstrap interval.", "",
         "## Conclusion", "", *[f"- {line}" for line in report.conclusion], "",
         "## Accident against uniform memory (paired by task and seed, Wilcoxon signed-rank)", "",
-        "| group | reward | pairs | steps to level, accident / uniform (median) | p | "
-        "final match, accident / uniform | p | relapses, accident / uniform |",
-        "|---|---|---|---|---|---|---|---|",
+        "| group | reward | pairs | steps to level, accident / uniform (median) | "
+        "accident − uniform, median pair [95% CI] | p | final match, accident / uniform | p | "
+        "relapses, accident / uniform |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for c in report.comparisons:
+        low, high = c.steps_difference_ci95
         lines.append(
             f"| {c.group} | {c.reward} | {c.pairs} | {c.steps_median_accident:,.0f} / "
-            f"{c.steps_median_uniform:,.0f} | {_p(c.steps_p)} | {c.final_mean_accident:.3f} / "
+            f"{c.steps_median_uniform:,.0f} | {c.steps_median_difference:+,.0f} "
+            f"[{low:+,.0f}, {high:+,.0f}] | {_p(c.steps_p)} | {c.final_mean_accident:.3f} / "
             f"{c.final_mean_uniform:.3f} | {_p(c.final_p)} | {c.relapses_accident} / "
             f"{c.relapses_uniform} |")
     lines += ["", f"A difference is called measured below p = {report.bar:.4f} (0.05 over the "
