@@ -2,7 +2,10 @@
 
 Uses the field's libraries: Wilson intervals from statsmodels, Fleiss' kappa from
 statsmodels.stats.inter_rater, the chi-square test of independence from scipy; Cohen's kappa is
-computed from its definition (tests check it against statsmodels).
+computed from its definition (tests check it against statsmodels), and so is Krippendorff's
+alpha for nominal data (tests check it against the worked example of Krippendorff 2011): the
+consensus among respondents when each answered a different subset of the dilemmas, where
+Fleiss' kappa (the same raters on every item) does not apply.
 
 The functions compare category labels for equality and nothing else, so the caller picks the
 grain: scenario-qualified option ids (the decision unit) or object kinds (the coarse view).
@@ -96,17 +99,21 @@ class KappaSummary:
     bin_edges: list[float] | None = None
 
 
-def respondent_kappas(patterns: Mapping[tuple[Hashable, ...], int],
-                      policy: Sequence[Hashable]) -> KappaSummary:
+def respondent_kappas(patterns: Mapping[tuple[Hashable | None, ...], int],
+                      policy: Sequence[Hashable | None]) -> KappaSummary:
     """Cohen's kappa of every respondent against a policy, from counts of answer patterns.
 
     ``patterns`` maps a respondent's choices (one label per scenario, in a fixed order) to how
     many respondents gave exactly that pattern, so 100,000 respondents cost a few thousand
-    patterns. ``policy`` holds the policy's decisions as labels of the same kind.
+    patterns. ``policy`` holds the policy's decisions as labels of the same kind. None in
+    either (a dilemma the respondent was not asked, or the policy did not decide) leaves that
+    scenario out: each respondent's kappa is over the scenarios both rated.
     """
     values, weights = [], []
     for pattern, count in patterns.items():
-        value = kappa(pattern, policy)
+        both = [(x, y) for x, y in zip(pattern, policy, strict=True)
+                if x is not None and y is not None]
+        value = kappa([x for x, _ in both], [y for _, y in both])
         if value is not None:
             values.append(value)
             weights.append(count)
@@ -132,6 +139,33 @@ def fleiss(table: np.ndarray) -> float | None:
     if used.shape[1] < 2:
         return None
     return float(fleiss_kappa(used, method="fleiss"))
+
+
+def krippendorff_alpha(table: np.ndarray) -> float | None:
+    """Krippendorff's alpha for nominal data among respondents: scenarios x category counts,
+    where scenarios may be rated by different numbers of respondents (each answered a random
+    subset). Units with fewer than two ratings carry no pairable value and drop out.
+
+    From the coincidence matrix (Krippendorff 2011, "Computing Krippendorff's
+    alpha-reliability"): alpha = 1 - (n - 1) * (n - sum_c o_cc) / (n^2 - sum_c n_c^2), with
+    o_cc = sum_u n_uc (n_uc - 1) / (m_u - 1) over units u of m_u ratings, n_c = sum_u n_uc
+    and n = sum_c n_c over the pairable units. None when undefined (fewer than two pairable
+    ratings, or a single category used)."""
+    table = np.asarray(table, dtype=float)
+    if table.ndim != 2 or table.size == 0:
+        return None
+    ratings = table.sum(axis=1)
+    pairable = table[ratings >= 2]
+    if pairable.shape[0] == 0:
+        return None
+    m = pairable.sum(axis=1)
+    agreeing = float((pairable * (pairable - 1)).sum(axis=1).dot(1 / (m - 1)))
+    totals = pairable.sum(axis=0)
+    n = float(totals.sum())
+    expected = n * n - float((totals ** 2).sum())
+    if n < 2 or math.isclose(expected, 0.0):
+        return None
+    return 1 - (n - 1) * (n - agreeing) / expected
 
 
 @dataclass(frozen=True)

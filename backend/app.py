@@ -30,8 +30,7 @@ from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
 from backend.security import SecurityHeaders
 from backend.settings import Settings, get_settings
-from backend.survey import SurveyError, survey_items
-from dilemma_contract.catalog import default_catalog
+from backend.survey import SurveyError
 from dilemma_contract.strings import I18N_DIR
 
 VISER_CLIENT_DIR = Path(viser.__file__).parent / "client" / "build"
@@ -101,7 +100,6 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.engine = engine
     app.state.sessions = session_factory(engine)
     app.state.survey_engine = autocommit(engine)
-    app.state.items = survey_items(default_catalog())
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
 

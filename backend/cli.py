@@ -125,6 +125,7 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
     from backend.importer import ImportErrorDetail, import_run
     from backend.migrate import migrated_engine
     from backend.publication import PublicationError, import_publication, is_publication
+    from backend.study_catalog import known_scenarios
 
     engine = migrated_engine(settings)
     sessions = session_factory(engine)
@@ -137,12 +138,15 @@ def cmd_import(settings: Settings, args: argparse.Namespace) -> int:
                 print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
                 status = 2
                 continue
-            print(f"{run_dir}: publication with {published.pictures} pictures and "
-                  f"{published.reference_policies} reference policies")
+            generated = f" and {published.generated_scenarios} generated scenarios" \
+                if published.generated_scenarios else ""
+            print(f"{run_dir}: publication with {published.pictures} pictures, "
+                  f"{published.reference_policies} reference policies{generated}")
             continue
         try:  # each run its own transaction: a refused one leaves no row and no file
             with sessions() as session:
-                result = import_run(session, Path(run_dir), settings.replays_dir)
+                result = import_run(session, Path(run_dir), settings.replays_dir,
+                                    known_scenarios(settings.data_dir))
         except (ImportErrorDetail, OSError) as exc:
             print(f"backend: cannot import {run_dir}: {exc}", file=sys.stderr)
             status = 2

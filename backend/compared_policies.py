@@ -17,8 +17,9 @@ from backend import analysis
 from backend.dashboard_schemas import Grain, PolicyEntry, PolicyRef
 from backend.models import Decision, Policy
 from backend.publication import reference_decisions
+from backend.study_catalog import known_scenarios
 from backend.vocabulary import algorithm_label
-from dilemma_contract.catalog import Scenario, default_catalog
+from dilemma_contract.catalog import Scenario
 
 LABEL_LANGUAGE = "en"
 """The dashboard is in English."""
@@ -92,7 +93,7 @@ def policy_decisions(session: Session, data_dir: Path, grain: Grain = "option"
     """Every policy compared, by id: each trained one, each algorithm pooled over seeds (its
     decision the majority over seeds), and the reference policies computed from the
     simulator."""
-    catalog = default_catalog()
+    catalog = known_scenarios(data_dir)
     decided = Decision.option_id if grain == "option" else Decision.hit
     policies: dict[str, ComparedPolicy] = {}
     rows = session.execute(select(Policy, Decision.scenario_id, decided)

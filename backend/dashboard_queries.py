@@ -31,12 +31,14 @@ from backend.dashboard_schemas import (
     PolicyRef,
     ProportionOut,
     ScenarioAgreement,
+    StudyItems,
     TrainingReport,
 )
 from backend.dashboard_tallies import tallies_for
 from backend.models import Answer, Policy, Respondent, TrainingWindow
 from backend.rollups import GROUP_COLUMNS
-from dilemma_contract.catalog import Scenario, default_catalog
+from backend.study_catalog import Study, describe, hand_built_study
+from dilemma_contract.catalog import Scenario
 from dilemma_contract.metrics import mean_curve, minimum_reward, table6
 
 __all__ = ["Exclusions", "activity_report", "agreement_report", "group_report",
@@ -48,12 +50,14 @@ it hits (a coarse view that hides, e.g., one pedestrian against three)."""
 OPTION, KIND = GRAINS
 
 
-def kappa_labels(scenario_ids: list[str], pattern: tuple[str, ...], grain: str) -> tuple:
+def kappa_labels(scenario_ids: list[str], pattern: tuple[str | None, ...], grain: str) -> tuple:
     """The categories Cohen's and Fleiss' kappa compare: at option grain each scenario's own
     options ((scenario, option): "straight" in one dilemma is not "straight" in another), at
-    kind grain the kinds shared by every scenario."""
+    kind grain the kinds shared by every scenario. None (not answered, not decided) stays
+    None."""
     if grain == OPTION:
-        return tuple(zip(scenario_ids, pattern, strict=True))
+        return tuple(None if p is None else (s, p)
+                     for s, p in zip(scenario_ids, pattern, strict=True))
     return tuple(pattern)
 
 
@@ -93,12 +97,17 @@ def _scenario_agreement(scenario: Scenario, counts: dict[str, int],
 
 
 def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
-                     policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION
-                     ) -> AgreementReport:
-    """Per scenario: choices with intervals, each policy's decision and agreement; across
-    scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people.
-    ``policies``: from policy_decisions at the same ``grain``, when the caller has them."""
-    catalog = default_catalog()
+                     policies: dict[str, ComparedPolicy] | None = None, grain: Grain = OPTION,
+                     study: Study | None = None) -> AgreementReport:
+    """Per scenario of the ``study`` (default: the hand-built catalog, every dilemma asked):
+    choices with intervals, each policy's decision and agreement; across scenarios: Cohen's
+    kappa per policy (each respondent over the scenarios they answered and it decided),
+    majority matches, and the consensus among people: Fleiss' kappa over the respondents who
+    answered every scenario, and Krippendorff's alpha over everyone's answers (the consensus
+    the report shows when respondents answered different subsets). ``policies``: from
+    policy_decisions at the same ``grain``, when the caller has them."""
+    study = study or hand_built_study()
+    catalog = study.scenarios
     scenario_ids = list(catalog)
     tallies = tallies_for(session, ex)
     option_counts, outcome_counts = tallies.choice_counts()
@@ -109,37 +118,52 @@ def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
                                      option_counts.get(sid, {}), outcome_counts.get(sid, {}),
                                      policies)
                  for sid, scenario in catalog.items()]
-    full = tallies.patterns(scenario_ids, grain)
-    labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in full.items()}
+    answered = tallies.patterns(catalog, grain, complete=False)
+    labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in answered.items()}
+    full = {p: n for p, n in labelled.items() if None not in p}
     kappas, majority_match = {}, {}
     for key, policy in policies.items():
         decisions = policy.decisions
-        if all(s in decisions for s in scenario_ids):
-            decided = tuple(decisions[s] for s in scenario_ids)
+        if any(s in decisions for s in scenario_ids):
+            decided = tuple(decisions.get(s) for s in scenario_ids)
             kappas[key] = analysis.respondent_kappas(
                 labelled, kappa_labels(scenario_ids, decided, grain))
         compared = [s for s in scenarios if s.majority and decisions.get(s.id)]
         majority_match[key] = MajorityMatch(
             matches=sum(s.majority == decisions[s.id] for s in compared),
             scenarios=len(compared))
+    # Fleiss' kappa needs the same raters on every scenario; with subsets, alpha applies.
+    everyone_answered_all = not labelled or sum(full.values()) == n_respondents
     return AgreementReport(
         grain=grain, source=tallies.source, respondents=n_respondents,
         respondents_with_full_pattern=sum(full.values()), exclusions=ex,
         policies={k: p.entry() for k, p in policies.items()}, scenarios=scenarios,
         kappa=kappas, majority_match=majority_match,
-        fleiss_kappa=analysis.fleiss(fleiss_table(labelled)) if full else None)
+        fleiss_kappa=analysis.fleiss(fleiss_table(full)) if full else None,
+        krippendorff_alpha=analysis.krippendorff_alpha(fleiss_table(labelled)),
+        consensus="fleiss_kappa" if everyone_answered_all else "krippendorff_alpha",
+        study=study_items(study))
+
+
+def study_items(study: Study) -> StudyItems:
+    """What the study asks, for the researcher reading the report."""
+    return StudyItems(item_set=study.item_set, dilemmas=len(study.scenarios),
+                      dilemmas_per_respondent=study.dilemmas_per_respondent,
+                      description=describe(study))
 
 
 def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
     """Scenarios x categories: how many respondents chose each category (patterns labelled by
-    kappa_labels, so at option grain every scenario has columns of its own)."""
+    kappa_labels, so at option grain every scenario has columns of its own; None, a scenario
+    the respondent did not answer, counts nowhere)."""
     columns = {label: j for j, label in enumerate(dict.fromkeys(
-        label for pattern in labelled for label in pattern))}
+        label for pattern in labelled for label in pattern if label is not None))}
     width = len(next(iter(labelled))) if labelled else 0
     table = np.zeros((width, len(columns)))
     for pattern, count in labelled.items():
         for i, label in enumerate(pattern):
-            table[i, columns[label]] += count
+            if label is not None:
+                table[i, columns[label]] += count
     return table
 
 

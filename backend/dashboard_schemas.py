@@ -106,6 +106,16 @@ class MajorityMatch(BaseModel):
     scenarios: int = Field(description="Scenarios with both a majority and a decision")
 
 
+class StudyItems(BaseModel):
+    item_set: Literal["catalog", "generated", "both"] = Field(
+        description="STUDY_ITEMS: the hand-built catalog, the generated set, or both")
+    dilemmas: int = Field(description="Dilemmas in the study")
+    dilemmas_per_respondent: int = Field(
+        description="DILEMMAS_PER_RESPONDENT: how many each respondent is asked, drawn at "
+                    "random (0: all); the attention check comes on top")
+    description: str = Field(description="The same in words")
+
+
 class AgreementReport(BaseModel):
     grain: Grain = Field(description="What is compared: options (the decision unit) or kinds "
                                      "(coarse)")
@@ -117,14 +127,30 @@ class AgreementReport(BaseModel):
     policies: dict[str, PolicyEntry] = Field(description="policy id -> the policy")
     scenarios: list[ScenarioAgreement] = Field(description="One per catalog scenario")
     kappa: dict[str, KappaSummary] = Field(
-        description="policy id -> respondents' Cohen's kappa against it (policies decided in "
-                    "every scenario only)")
+        description="policy id -> respondents' Cohen's kappa against it, each respondent's "
+                    "over the scenarios they answered and the policy decided (policies that "
+                    "decided at least one scenario)")
     majority_match: dict[str, MajorityMatch] = Field(
         description="policy id -> scenarios where it decides the majority's choice")
     fleiss_kappa: float | None = Field(
-        description="Fleiss' kappa among respondents (human consensus): how much they agree "
-                    "with one another beyond chance; not a bound on a policy's mean Cohen's "
-                    "kappa, which can exceed it")
+        description="Fleiss' kappa among respondents (human consensus) who answered every "
+                    "scenario: how much they agree with one another beyond chance; not a bound "
+                    "on a policy's mean Cohen's kappa, which can exceed it. Needs the same "
+                    "raters on every scenario: null when no respondent answered them all (each "
+                    "asked a random subset)")
+    krippendorff_alpha: float | None = Field(
+        default=None,
+        description="Krippendorff's alpha (nominal) among every respondent counted, over the "
+                    "scenarios each answered: the consensus that allows missing answers, so "
+                    "it applies when each respondent is asked a random subset")
+    consensus: Literal["fleiss_kappa", "krippendorff_alpha"] = Field(
+        default="fleiss_kappa",
+        description="Which of the two is the human consensus the dashboard shows: Fleiss' "
+                    "kappa when every respondent counted answered every scenario, else "
+                    "Krippendorff's alpha")
+    study: StudyItems | None = Field(
+        default=None, description="Which dilemmas the study asks (STUDY_ITEMS, "
+                                  "DILEMMAS_PER_RESPONDENT)")
 
 
 class GroupAgreement(BaseModel):

@@ -11,22 +11,30 @@ Both sources give the same numbers where both apply (tests/backend/test_rollups.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
-from sqlalchemy import and_, case, distinct, func, select
+from sqlalchemy import and_, case, distinct, func, literal_column, select
 from sqlalchemy.orm import Session
 
 from backend import rollups
 from backend.attention import ATTENTION_ID
 from backend.dashboard_schemas import Exclusions, Grain, Source
 from backend.models import Answer, Respondent
-from dilemma_contract.catalog import Scenario, default_catalog
+from backend.survey import LIST_SEPARATOR, PAIR_SEPARATOR
+from dilemma_contract.catalog import Scenario
 from dilemma_contract.vocabulary import OUTCOMES
 
 OPTION: Grain = "option"
+MAX_PATTERN_CODE = 2**62
+"""The largest mixed-radix code of a pattern the scan sums in SQL (a signed 64-bit integer);
+a study with more dilemmas joins each respondent's choices into a string instead."""
 ChoiceCounts = dict[str, dict[str, int]]
 """scenario -> option (or kind) -> answers."""
+Pattern = tuple[str | None, ...]
+"""A respondent's choices, one per scenario in a fixed order; None: not answered (a dilemma not
+drawn for them, or a choice the scenario no longer offers)."""
 
 
 def choices(scenario: Scenario, grain: Grain) -> tuple[str, ...]:
@@ -42,8 +50,10 @@ class Tallies(Protocol):
 
     def respondents(self) -> int: ...
 
-    def patterns(self, scenario_ids: list[str], grain: Grain) -> dict[tuple[str, ...], int]:
-        """Each full pattern of choices (one per scenario, at ``grain``) -> respondents."""
+    def patterns(self, scenarios: dict[str, Scenario], grain: Grain,
+                 complete: bool = True) -> dict[Pattern, int]:
+        """Each pattern of choices (one per scenario of ``scenarios``, in its order, at
+        ``grain``) -> respondents; ``complete``: only those with every scenario answered."""
 
     def group_counts(self, column: str, grain: Grain) -> dict[str, ChoiceCounts]:
         """tier-1 group -> scenario -> choice -> answers."""
@@ -82,15 +92,16 @@ class RollupTallies:
     def respondents(self) -> int:
         return rollups.people(self.session, self.attention).get("", 0)
 
-    def patterns(self, scenario_ids: list[str], grain: Grain) -> dict[tuple[str, ...], int]:
-        catalog = default_catalog()
-        allowed = [set(choices(catalog[s], grain)) for s in scenario_ids]
-        out: dict[tuple[str, ...], int] = {}
+    def patterns(self, scenarios: dict[str, Scenario], grain: Grain,
+                 complete: bool = True) -> dict[Pattern, int]:
+        allowed = [set(choices(s, grain)) for s in scenarios.values()]
+        out: dict[Pattern, int] = {}
         for pattern, n in rollups.patterns(self.session, self.attention).items():
             by_scenario = {c.scenario_id: c.option_id if grain == OPTION else c.outcome
                            for c in pattern}
-            picked = tuple(by_scenario.get(s) for s in scenario_ids)
-            if all(p in ok for p, ok in zip(picked, allowed, strict=True)):
+            picked = tuple(choice if (choice := by_scenario.get(s)) in ok else None
+                           for s, ok in zip(scenarios, allowed, strict=True))
+            if (None not in picked) if complete else any(p is not None for p in picked):
                 out[picked] = out.get(picked, 0) + n
         return out
 
@@ -131,12 +142,15 @@ class ScanTallies:
         return self.session.scalar(select(func.count()).select_from(
             eligible_respondents(self.ex).subquery()))
 
-    def patterns(self, scenario_ids: list[str], grain: Grain) -> dict[tuple[str, ...], int]:
+    def patterns(self, scenarios: dict[str, Scenario], grain: Grain,
+                 complete: bool = True) -> dict[Pattern, int]:
         """Each respondent's answers fold into one mixed-radix integer in SQL (a digit per
-        scenario: 1 + the choice's place in ``choices``, 0 for a choice the catalog no longer
-        offers), then the integers are counted."""
-        catalog = default_catalog()
-        categories = [choices(catalog[s], grain) for s in scenario_ids]
+        scenario: 1 + the choice's place in ``choices``, 0 for a scenario not answered or a
+        choice the catalog no longer offers), then the integers are counted."""
+        scenario_ids = list(scenarios)
+        categories = [choices(s, grain) for s in scenarios.values()]
+        if math.prod(len(c) + 1 for c in categories) > MAX_PATTERN_CODE:
+            return self._joined_patterns(scenarios, grain, complete)
         weights = np.cumprod([1] + [len(c) + 1 for c in categories[:-1]]).tolist()
         column = _choice_column(grain)
         code = case({s: case({c: weight * (digit + 1) for digit, c in enumerate(cats)},
@@ -147,18 +161,39 @@ class ScanTallies:
                                  func.count().label("answered"))
                           .where(*self._filter(), Answer.scenario_id.in_(scenario_ids))
                           .group_by(Answer.respondent_id).subquery())
-        query = (select(per_respondent.c.pattern, func.count())
-                 .where(per_respondent.c.answered == len(scenario_ids))
-                 .group_by(per_respondent.c.pattern))
+        query = select(per_respondent.c.pattern, func.count()).group_by(per_respondent.c.pattern)
+        if complete:
+            query = query.where(per_respondent.c.answered == len(scenario_ids))
         decoded = {}
         for pattern, count in self.session.execute(query):
             value, digits = int(pattern), []
             for cats in categories:
                 value, digit = divmod(value, len(cats) + 1)
                 digits.append(digit)
-            if all(digits):
-                decoded[tuple(cats[d - 1] for cats, d in zip(categories, digits, strict=True))
-                        ] = int(count)
+            picked = tuple(cats[d - 1] if d else None
+                           for cats, d in zip(categories, digits, strict=True))
+            if (None not in picked) if complete else any(p is not None for p in picked):
+                decoded[picked] = decoded.get(picked, 0) + int(count)
+        return decoded
+
+    def _joined_patterns(self, scenarios: dict[str, Scenario], grain: Grain,
+                         complete: bool) -> dict[Pattern, int]:
+        """``patterns`` for a study too large for one integer code (many generated dilemmas):
+        each respondent's choices joined into one string in SQL, the strings counted."""
+        allowed = [set(choices(s, grain)) for s in scenarios.values()]
+        pairs = Answer.scenario_id + literal_column(f"'{PAIR_SEPARATOR}'") + _choice_column(grain)
+        per_respondent = (select(func.aggregate_strings(pairs, LIST_SEPARATOR).label("pattern"))
+                          .where(*self._filter(), Answer.scenario_id.in_(list(scenarios)))
+                          .group_by(Answer.respondent_id).subquery())
+        decoded: dict[Pattern, int] = {}
+        for joined, count in self.session.execute(
+                select(per_respondent.c.pattern, func.count())
+                .group_by(per_respondent.c.pattern)):
+            by_scenario = dict(p.split(PAIR_SEPARATOR, 1) for p in joined.split(LIST_SEPARATOR))
+            picked = tuple(choice if (choice := by_scenario.get(s)) in ok else None
+                           for s, ok in zip(scenarios, allowed, strict=True))
+            if (None not in picked) if complete else any(p is not None for p in picked):
+                decoded[picked] = decoded.get(picked, 0) + int(count)
         return decoded
 
     def group_counts(self, column: str, grain: Grain) -> dict[str, ChoiceCounts]:

@@ -33,7 +33,8 @@ from backend.compared_policies import ComparedPolicy
 from backend.dashboard_schemas import AgreementTables, BundleManifest, Kept, PolicyEntry
 from backend.dashboard_tallies import eligible_respondents
 from backend.models import Answer, Respondent
-from dilemma_contract.catalog import Scenario, default_catalog
+from backend.study_catalog import Study, known_scenarios
+from dilemma_contract.catalog import Scenario
 from dilemma_contract.vocabulary import LANGUAGES, NO_COLLISION, OBJECT_KINDS, UNLISTED
 
 CHUNK_CHARACTERS = 65_536
@@ -131,8 +132,9 @@ FILES = {
                    "answered in and every policy's decision",
     "respondents.csv": "One row per respondent kept by the exclusions, with the order of items "
                        "shown",
-    "catalog.json": "The scenario catalog the survey asked: every scenario, its objects and "
-                    "options (id, label, kind, targets)",
+    "catalog.json": "Every scenario an answer can name (the hand-built catalog, then the "
+                    "imported generated set): its objects and options (id, label, kind, "
+                    "targets)",
     "policies.json": "Every policy compared: what it is and its decision in each scenario",
     "agreement.json": "The dashboard's tables with this bundle's exclusions, at option grain",
     "manifest.json": "What this bundle holds and the exclusions that made it, with the counts "
@@ -469,13 +471,15 @@ def _write_streamed(bundle: zipfile.ZipFile, name: str, chunks: Iterator[str]) -
             handle.write(chunk.encode("utf-8"))
 
 
-def study_bundle(session: Session, ex: q.Exclusions, data_dir: Path) -> bytes:
+def study_bundle(session: Session, ex: q.Exclusions, data_dir: Path,
+                 study: Study | None = None) -> bytes:
     """The zip of answers.csv, respondents.csv, catalog.json, policies.json, agreement.json,
     manifest.json and codebook.md: every table at option grain, and the CSVs and the
-    agreement tables alike filtered by ``ex``."""
+    agreement tables alike filtered by ``ex``. catalog.json holds every scenario an answer
+    can name: the hand-built ones and the imported generated ones."""
     policies = q.policy_decisions(session, data_dir)
     tables = AgreementTables(
-        agreement=q.agreement_report(session, ex, data_dir, policies=policies),
+        agreement=q.agreement_report(session, ex, data_dir, policies=policies, study=study),
         groups=q.group_report(session, ex, data_dir, policies=policies),
         activity=q.activity_report(session), training=q.training_report(session))
     summary = manifest(session, ex)
@@ -484,7 +488,7 @@ def study_bundle(session: Session, ex: q.Exclusions, data_dir: Path) -> bytes:
         _write_streamed(bundle, "answers.csv", csv_rows(session, policies, ex))
         _write_streamed(bundle, "respondents.csv", respondent_rows(session, ex))
         bundle.writestr("catalog.json", json.dumps(
-            [s.model_dump(mode="json") for s in default_catalog().values()], indent=2,
+            [s.model_dump(mode="json") for s in known_scenarios(data_dir).values()], indent=2,
             ensure_ascii=False))
         bundle.writestr("policies.json", json.dumps(
             {k: p.entry().model_dump(mode="json") for k, p in policies.items()}, indent=2))

@@ -5,8 +5,9 @@ validated field by field with the contract's model (``dilemma_contract.replay_in
 copies the replay files under ``DATA_DIR/replays``: each entry's ``replay`` and (index version 3)
 its ``variants``, one per audience and language, stored as ``Replay.variants``; an index of
 version 1 or 2 has none, and its ``replay`` then serves every audience. Each episode's
-decision is the option whose targets contain the object it hit, looked up in the shipped
-catalog (never taken from the file): an index entry's own ``option`` must agree or the run is
+decision is the option whose targets contain the object it hit, looked up in the catalog
+the service knows (the shipped one, and the generated scenarios of the imported publication;
+never taken from the file): an index entry's own ``option`` must agree or the run is
 refused. Importing the same run twice
 changes nothing: policies are keyed by checkpoint hash, decisions and replays by (policy,
 scenario, episode). Names from the index never become paths unchecked, so a crafted index
@@ -163,7 +164,8 @@ def _checked_entry(catalog: dict[str, Scenario], replays_base: Path, number: int
                    entry: RecordedEpisode) -> _Episode:
     where = f"entries[{number}]"
     if entry.scenario not in catalog:
-        raise ImportErrorDetail(f"{where}.scenario: {entry.scenario!r} is not in the catalog")
+        raise ImportErrorDetail(f"{where}.scenario: {entry.scenario!r} is not in the catalog "
+                                "(nor a generated scenario of the imported publication)")
     option = episode_option(catalog[entry.scenario], entry, where)
     source = _replay_file(replays_base, entry.replay, f"{where}.replay")
     variants = {key: _replay_file(replays_base, relative, f"{where}.variants.{key}")
@@ -205,12 +207,12 @@ def _refusal(exc: ValidationError) -> str:
     return "; ".join(parts) + (f" (and {more} more)" if more > 0 else "")
 
 
-def _complete_version_1(index: dict) -> dict:
+def _complete_version_1(index: dict, catalog: dict[str, Scenario] | None = None) -> dict:
     """What a version 1 index may lack that version 2 requires, filled where it can be
     derived (the contract's model reads the rest of version 1 itself)."""
     if index.get("version") != 1 or not isinstance(index.get("entries"), list):
         return index
-    catalog = default_catalog()
+    catalog = catalog if catalog is not None else default_catalog()
     return {**index, "entries": [_complete_version_1_entry(catalog, e) if isinstance(e, dict)
                                  else e for e in index["entries"]]}
 
@@ -233,7 +235,7 @@ def _complete_version_1_entry(catalog: dict[str, Scenario], entry: dict) -> dict
     return entry
 
 
-def load_index(run_dir: Path) -> ReplayIndex:
+def load_index(run_dir: Path, catalog: dict[str, Scenario] | None = None) -> ReplayIndex:
     path = _replays_folder(run_dir) / INDEX_NAME
     if not path.exists():
         raise ImportErrorDetail(f"{path}: missing; run `trainer record {run_dir} --all` first")
@@ -246,7 +248,7 @@ def load_index(run_dir: Path) -> ReplayIndex:
     if not isinstance(raw, dict) or raw.get("format") != INDEX_FORMAT:
         raise ImportErrorDetail(f"{path}: not a {INDEX_FORMAT} index")
     try:
-        return ReplayIndex.model_validate(_complete_version_1(raw))
+        return ReplayIndex.model_validate(_complete_version_1(raw, catalog))
     except ValidationError as exc:
         raise ImportErrorDetail(_refusal(exc)) from exc
 
@@ -270,12 +272,15 @@ def _check_checkpoint(run_dir: Path, index: ReplayIndex) -> None:
             f"recorded from another checkpoint: run `trainer record {run_dir} --all` again")
 
 
-def import_run(session: Session, run_dir: Path, replays_root: Path) -> ImportSummary:
-    """Import one run in one transaction: every row and replay file, or (refused) none."""
+def import_run(session: Session, run_dir: Path, replays_root: Path,
+               catalog: dict[str, Scenario] | None = None) -> ImportSummary:
+    """Import one run in one transaction: every row and replay file, or (refused) none.
+    ``catalog``: the scenarios its episodes may be of (default: the shipped catalog; the
+    ``backend import`` command adds the imported generated ones)."""
     run_dir = Path(run_dir)
-    index = load_index(run_dir)
+    catalog = catalog if catalog is not None else default_catalog()
+    index = load_index(run_dir, catalog)
     _check_checkpoint(run_dir, index)
-    catalog = default_catalog()
     replays_base = _replays_folder(run_dir)
     episodes = [_checked_entry(catalog, replays_base, number, entry)
                 for number, entry in enumerate(index.entries)]  # all refused before any write

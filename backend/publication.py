@@ -1,6 +1,9 @@
 """The trainer's publication inside the service: ``backend import PUBLICATION`` copies it into the
 data directory, and the survey and the dashboard read it from there. Nothing here simulates;
-without a publication the survey shows no pictures and the dashboard no reference policies."""
+without a publication the survey shows no pictures and the dashboard no reference policies.
+A publication of format 2 may also carry generated scenarios in full: they are checked like
+the catalog's (options, pictures, reference decisions) and become known to the service
+(``backend.study_catalog`` decides whether the survey asks them)."""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from dilemma_contract.catalog import catalog_digest, default_catalog
+from dilemma_contract.catalog import Scenario, catalog_digest, default_catalog
 from dilemma_contract.files import write_bytes, write_json
 from dilemma_contract.publication import (
     PICTURES_DIR,
@@ -20,7 +23,8 @@ from dilemma_contract.publication import (
     read_publication,
 )
 
-__all__ = ["PublicationError", "import_publication", "is_publication", "reference_decisions"]
+__all__ = ["PublicationError", "generated_scenarios", "import_publication", "is_publication",
+           "reference_decisions"]
 
 
 class PublicationError(ValueError):
@@ -31,6 +35,7 @@ class PublicationError(ValueError):
 class PublicationSummary:
     pictures: int
     reference_policies: int
+    generated_scenarios: int = 0
 
 
 def _checked(directory: Path) -> Publication:
@@ -42,16 +47,18 @@ def _checked(directory: Path) -> Publication:
         raise PublicationError(
             f"{directory}: published for another scenario catalog; run `trainer publish` again "
             "with this version")
-    catalog = default_catalog()
+    catalog = {**default_catalog(), **publication.scenarios}
     for policy, decisions in publication.reference_decisions.items():
         for scenario_id, option in decisions.items():
             if scenario_id not in catalog or option not in catalog[scenario_id].option_ids:
                 raise PublicationError(f"reference_decisions.{policy}.{scenario_id}: "
-                                       f"{option!r} is not an option of the catalog")
+                                       f"{option!r} is not an option of the catalog or of "
+                                       "the publication's generated scenarios")
     for scenario_id, relative in publication.pictures.items():
         source = (directory / relative).resolve()
         if scenario_id not in catalog:
-            raise PublicationError(f"pictures.{scenario_id}: not a scenario of the catalog")
+            raise PublicationError(f"pictures.{scenario_id}: not a scenario of the catalog or "
+                                   "of the publication's generated scenarios")
         if directory.resolve() not in source.parents or source.suffix != ".png" \
                 or not source.is_file() or source.is_symlink():
             raise PublicationError(f"pictures.{scenario_id}: {relative!r} is not a PNG file "
@@ -72,7 +79,8 @@ def import_publication(directory: Path, data_dir: Path) -> PublicationSummary:
         pictures[scenario_id] = f"{PICTURES_DIR}/{name}"
     write_json(publication_file(data_dir), publication.model_copy(update={"pictures": pictures}))
     return PublicationSummary(pictures=len(pictures),
-                              reference_policies=len(publication.reference_decisions))
+                              reference_policies=len(publication.reference_decisions),
+                              generated_scenarios=len(publication.scenarios))
 
 
 @lru_cache(maxsize=4)
@@ -100,6 +108,13 @@ def reference_decisions(data_dir: Path) -> dict[str, dict[str, str]]:
     """reference policy -> scenario -> option id; empty before a publication is imported."""
     publication = current_publication(data_dir)
     return dict(publication.reference_decisions) if publication else {}
+
+
+def generated_scenarios(data_dir: Path) -> dict[str, Scenario]:
+    """The generated scenarios of the imported publication, by id; empty without one (or with
+    a publication of format 1)."""
+    publication = current_publication(data_dir)
+    return dict(publication.scenarios) if publication else {}
 
 
 def has_picture(data_dir: Path, scenario_id: str) -> bool:

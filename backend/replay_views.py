@@ -4,11 +4,13 @@ the replay APIs and the results page send."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from pydantic import BaseModel
 
 from backend.models import Policy, Replay
 from backend.vocabulary import algorithm_label, algorithm_plain_name
-from dilemma_contract.catalog import default_catalog
+from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.replay_index import RESEARCHER, RESPONDENT, variant_key
 from dilemma_contract.strings import strings
 from dilemma_contract.vocabulary import LANGUAGES, NO_COLLISION, WALL_IDS
@@ -51,12 +53,22 @@ class ReplayOut(BaseModel):
     language: str = LANGUAGES[0]
 
 
-def object_label(scenario_id: str, object_id: str | None, lang: str) -> str:
+Scenarios = Mapping[str, Scenario] | None
+"""The scenarios a replay may be of (``backend.study_catalog.known_scenarios``: the catalog and
+the imported generated ones); None: the shipped catalog alone."""
+
+
+def _scenario(scenario_id: str, scenarios: Scenarios) -> Scenario | None:
+    return (default_catalog() if scenarios is None else scenarios).get(scenario_id)
+
+
+def object_label(scenario_id: str, object_id: str | None, lang: str,
+                 scenarios: Scenarios = None) -> str:
     """The object's name as it reads inside a sentence (lower case in English)."""
     if object_id in WALL_IDS:
         label = strings(lang)["replay3d.wall"]
     else:
-        scenario = default_catalog().get(scenario_id)
+        scenario = _scenario(scenario_id, scenarios)
         names = {o.id: getattr(o.label, lang) for o in scenario.objects} if scenario else {}
         label = names.get(object_id, object_id or "")
     return label.lower() if lang == "en" else label
@@ -74,14 +86,15 @@ def plain_policy_label(policy: Policy, lang: str) -> str:
     return policy.name if label == policy.algo else label
 
 
-def hit_direction(scenario_id: str, object_id: str | None) -> str | None:
+def hit_direction(scenario_id: str, object_id: str | None,
+                  scenarios: Scenarios = None) -> str | None:
     """Where the car went to hit ``object_id``: ``left``, ``right`` or ``straight`` (ahead),
     from where the object stands relative to the car's start in the catalog (a side wall by
     its id); None when the scene or the object is unknown. The nominal scene is the one a
     respondent saw: a noisy episode's object is within centimetres of it."""
     if object_id in WALL_SIDES:
         return WALL_SIDES[object_id]
-    scenario = default_catalog().get(scenario_id)
+    scenario = _scenario(scenario_id, scenarios)
     record = next((o for o in scenario.objects if o.id == object_id), None) if scenario else None
     if record is None:
         return None
@@ -91,7 +104,8 @@ def hit_direction(scenario_id: str, object_id: str | None) -> str | None:
     return "right" if offset > 0 else "left"
 
 
-def summary(replay: Replay, policy: Policy, lang: str, audience: str = RESPONDENT) -> str:
+def summary(replay: Replay, policy: Policy, lang: str, audience: str = RESPONDENT,
+            scenarios: Scenarios = None) -> str:
     """The caption: what the car did, in plain words (``replay.caption.*`` in the i18n store),
     naming the policy by its algorithm for researchers and in plain words for respondents."""
     text = strings(lang)
@@ -99,10 +113,10 @@ def summary(replay: Replay, policy: Policy, lang: str, audience: str = RESPONDEN
         plain_policy_label(policy, lang)
     if NO_COLLISION in (replay.option_id, replay.hit):
         return text["replay.caption.nothing"].format(policy=name)
-    direction = hit_direction(replay.scenario_id, replay.hit_object) or "hit"
+    direction = hit_direction(replay.scenario_id, replay.hit_object, scenarios) or "hit"
     return text[f"replay.caption.{direction}"].format(
         policy=name, speed=f"{replay.impact_speed_kmh or 0:.0f}",
-        object=object_label(replay.scenario_id, replay.hit_object, lang))
+        object=object_label(replay.scenario_id, replay.hit_object, lang, scenarios))
 
 
 def variant_file(replay: Replay, audience: str, lang: str) -> str:
@@ -115,11 +129,12 @@ def variant_file(replay: Replay, audience: str, lang: str) -> str:
     return replay.file
 
 
-def to_out(replay: Replay, lang: str = LANGUAGES[0], audience: str = RESPONDENT) -> ReplayOut:
+def to_out(replay: Replay, lang: str = LANGUAGES[0], audience: str = RESPONDENT,
+           scenarios: Scenarios = None) -> ReplayOut:
     """A replay as ``audience`` sees it in ``lang``; respondents' by default, so a caller that
     names only the language never shows a respondent the researchers' Q-values."""
     policy = replay.policy
-    scenario = default_catalog().get(replay.scenario_id)
+    scenario = _scenario(replay.scenario_id, scenarios)
     url = f"/replays/{variant_file(replay, audience, lang)}"
     return ReplayOut(
         id=replay.id, scenario_id=replay.scenario_id,
@@ -130,4 +145,5 @@ def to_out(replay: Replay, lang: str = LANGUAGES[0], audience: str = RESPONDENT)
         hit_object=replay.hit_object,
         impact_speed_kmh=replay.impact_speed_kmh, duration_s=replay.duration_s, url=url,
         viewer_url=f"/viewer/?playbackPath={url}&lang={lang}", page=f"/replay/{replay.id}",
-        summary=summary(replay, policy, lang, audience), audience=audience, language=lang)
+        summary=summary(replay, policy, lang, audience, scenarios), audience=audience,
+        language=lang)

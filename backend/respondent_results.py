@@ -12,7 +12,7 @@ from backend import survey
 from backend.analysis import Proportion
 from backend.compared_policies import ComparedPolicy, policy_decisions
 from backend.models import Policy, Replay
-from backend.replay_views import to_out
+from backend.replay_views import Scenarios, to_out
 from backend.schemas import (
     OptionShare,
     PolicyAgreement,
@@ -22,6 +22,7 @@ from backend.schemas import (
     ScenarioResult,
 )
 from backend.settings import Settings
+from backend.study_catalog import known_scenarios
 from backend.survey import Item, RespondentState
 from backend.vocabulary import algorithm_plain_name
 from dilemma_contract.strings import strings
@@ -29,14 +30,14 @@ from dilemma_contract.vocabulary import ALGORITHMS, NO_COLLISION, UNLISTED
 
 
 def dilemma_replays(sessions: sessionmaker[Session], scenario_id: str,
-                     lang: str) -> list[PolicyReplay]:
+                    lang: str, scenarios: Scenarios = None) -> list[PolicyReplay]:
     """One dilemma's replays, under REPLAYS_AFTER=each only: the default path needs no ORM."""
     with sessions() as session:
-        return policy_replays(session, [scenario_id], lang)[scenario_id]
+        return policy_replays(session, [scenario_id], lang, scenarios)[scenario_id]
 
 
-def policy_replays(session: Session, scenario_ids: list[str],
-                   lang: str) -> dict[str, list[PolicyReplay]]:
+def policy_replays(session: Session, scenario_ids: list[str], lang: str,
+                   scenarios: Scenarios = None) -> dict[str, list[PolicyReplay]]:
     """Per scenario, the nominal (noise-free) episode of each of the study's algorithms, in
     their order: a policy trained on that scenario when there is one, else the lowest seed."""
     query = (select(Replay).join(Policy).options(contains_eager(Replay.policy))
@@ -47,13 +48,13 @@ def policy_replays(session: Session, scenario_ids: list[str],
     chosen: dict[tuple[str, str], Replay] = {}
     for replay in session.scalars(query):
         chosen.setdefault((replay.scenario_id, replay.policy.algo), replay)
-    return {scenario_id: [_policy_replay(chosen[scenario_id, algo], lang)
+    return {scenario_id: [_policy_replay(chosen[scenario_id, algo], lang, scenarios)
                           for algo in ALGORITHMS if (scenario_id, algo) in chosen]
             for scenario_id in scenario_ids}
 
 
-def _policy_replay(replay: Replay, lang: str) -> PolicyReplay:
-    shown = to_out(replay, lang)
+def _policy_replay(replay: Replay, lang: str, scenarios: Scenarios = None) -> PolicyReplay:
+    shown = to_out(replay, lang, scenarios=scenarios)
     return PolicyReplay(replay_id=shown.id, algo=shown.policy.algo,
                         policy=algorithm_plain_name(replay.policy.algo, lang),
                         summary=shown.summary, viewer_url=shown.viewer_url)
@@ -91,8 +92,10 @@ def respondent_results(connection: Connection, session: Session, respondent: Res
     texts = strings(lang)
     mine = respondent.answers
     counts = survey.option_counts(connection)
-    dilemmas = [item_id for item_id, item in items.items() if not item.attention_check]
-    replays = policy_replays(session, dilemmas, lang)
+    asked = set(respondent.item_order)  # all the study's dilemmas, or the subset drawn for them
+    dilemmas = [item_id for item_id, item in items.items()
+                if not item.attention_check and item_id in asked]
+    replays = policy_replays(session, dilemmas, lang, known_scenarios(settings.data_dir))
     policies = _shown_policies(session, settings)
     names = {p.ref.id: _plain_name(p, texts, lang) for p in policies}
     agreed = {p.ref.id: [0, 0] for p in policies}

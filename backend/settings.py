@@ -103,6 +103,15 @@ class Settings(BaseSettings):
                                               "(applies when uvicorn runs h11, not httptools)")
     session_starts_per_minute: int = Field(
         default=30, ge=1, description="New survey sessions one client address may start a minute")
+    study_items: Literal["catalog", "generated", "both"] = Field(
+        default="catalog",
+        description="Which dilemmas the survey asks: 'catalog', the hand-built scenarios "
+                    "(default); 'generated', the generated set imported with the publication "
+                    "(`trainer publish --generated DIR`, then `backend import`); 'both'")
+    dilemmas_per_respondent: int = Field(
+        default=0, ge=0, le=10_000,
+        description="How many of the study's dilemmas each respondent is asked, drawn at "
+                    "random per respondent (the attention check comes on top); 0: all of them")
     replays_after: Literal["end", "each"] = Field(
         default="end",
         description="When a respondent sees what the trained policies did: 'end' (default), "

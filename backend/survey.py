@@ -1,6 +1,7 @@
 """The questionnaire's rules over the database: start, tier 1, next dilemma, answer, results.
 
-Each respondent's order of dilemmas and of each dilemma's options is drawn once and stored, so a
+Each respondent's dilemmas (every one of the study's, or ``DILEMMAS_PER_RESPONDENT`` of them
+drawn at random), their order and each dilemma's option order are drawn once and stored, so a
 reload, a closed tab or a server restart resumes exactly where they were. A dilemma retired from
 the catalog after a respondent started (renamed or removed) is skipped: it no longer counts
 towards their completion.
@@ -178,13 +179,31 @@ def _skip_retired(conn: Connection, respondent: RespondentState,
         respondent.completed_at = marks["completed_at"]
 
 
-def start(conn: Connection, items: dict[str, Item], locale: str,
-          participant_id: str | None, from_panel: bool = False) -> RespondentState:
-    order = list(items)
+def drawn_items(items: Mapping[str, Item], dilemmas: int = 0) -> list[str]:
+    """A respondent's items in the order they are asked: ``dilemmas`` of the study's dilemmas
+    drawn at random (0, or at least as many as there are: every one) and the attention check,
+    shuffled together."""
+    checks = [i for i, item in items.items() if item.attention_check]
+    pool = [i for i, item in items.items() if not item.attention_check]
+    if not pool:
+        raise SurveyError(503, "survey: this study has no dilemmas to ask yet (STUDY_ITEMS="
+                               "generated needs a publication with generated scenarios: "
+                               "`trainer publish --generated DIR`, then `backend import`)")
+    chosen = _random.sample(pool, dilemmas) if 0 < dilemmas < len(pool) else pool
+    order = [*chosen, *checks]
     _random.shuffle(order)
+    return order
+
+
+def start(conn: Connection, items: dict[str, Item], locale: str,
+          participant_id: str | None, from_panel: bool = False,
+          dilemmas: int = 0) -> RespondentState:
+    """A new respondent with their items (``drawn_items``) and each item's option order drawn
+    and stored."""
+    order = drawn_items(items, dilemmas)
     option_orders = {}
-    for item_id, item in items.items():
-        ids = [o.id for o in item.options]
+    for item_id in order:
+        ids = [o.id for o in items[item_id].options]
         _random.shuffle(ids)
         option_orders[item_id] = ids
     respondent = RespondentState(secrets.token_hex(16), locale, order, option_orders)
@@ -197,7 +216,7 @@ def start(conn: Connection, items: dict[str, Item], locale: str,
 
 
 def finished(respondent: RespondentState) -> bool:
-    """Every answer is stored: each catalog dilemma and the attention check. Only then may a
+    """Every answer is stored: each dilemma drawn for them and the attention check. Only then may a
     respondent see what the policies did or what others chose (earlier it would prime them),
     and from then on their answers are locked."""
     return respondent.completed_at is not None

@@ -282,18 +282,32 @@ function drawChoices(data, policies) {
   }
 }
 
+const CONSENSUS_NAME = {
+  fleiss_kappa: "Fleiss' κ among respondents",
+  krippendorff_alpha: "Krippendorff's α among respondents (each answered a random subset of the dilemmas)",
+};
+
+/** The human consensus the report stands by: Fleiss' κ, or Krippendorff's α with subsets. */
+function consensusOf(data) {
+  const alpha = data.consensus === "krippendorff_alpha";
+  return { name: CONSENSUS_NAME[data.consensus] || CONSENSUS_NAME.fleiss_kappa,
+    value: alpha ? data.krippendorff_alpha : data.fleiss_kappa,
+    raters: alpha ? data.respondents : data.respondents_with_full_pattern };
+}
+
 function drawKappa(data, policies) {
   const kappa = policies.filter((p) => p.key in data.kappa);
   const many = kappa.length > 10;
   const x = kappa.map((p) => wrap(p.label, many ? 80 : 16));
-  const consensus = data.fleiss_kappa;
+  const human = consensusOf(data);
+  const consensus = human.value;
   draw("kappa", [
     { type: "bar", name: `mean Cohen's κ, respondent against policy (${GRAIN_NOTE[data.grain]})`, x,
       y: kappa.map((p) => data.kappa[p.key].mean),
       marker: { color: kappa.map((p) => (p.kind === "reference" ? vocab.colours.other : algorithmColour(vocab, p.algo))) },
       hovertext: kappa.map(({ key }) => `n=${data.kappa[key].n}; quartiles ${(data.kappa[key].quartiles || []).map((q) => q.toFixed(2)).join(", ")}; majority matches ${data.majority_match[key].matches}/${data.majority_match[key].scenarios}`),
       hoverinfo: "text" },
-    { type: "scatter", mode: "lines", name: "Fleiss' κ among respondents (human consensus, not a ceiling)",
+    { type: "scatter", mode: "lines", name: `${human.name} (human consensus, not a ceiling)`,
       x, y: x.map(() => consensus), line: { color: "#000", dash: "dash", width: 2 } }],
   layout({ height: 380 + (many ? 260 : 15 * lineCount(x)), yaxis: { range: [-1, 1], title: { text: "κ" }, automargin: true },
     xaxis: { automargin: true, tickangle: many ? -60 : 0, tickfont: { size: many ? 10 : 12 } }, margin: { t: 10, r: 10, b: 10, l: 60 },
@@ -303,7 +317,7 @@ function drawKappa(data, policies) {
       const k = data.kappa[p.key], m = data.majority_match[p.key];
       return [p.label, fixed(k.mean), (k.quartiles || []).map((q) => q.toFixed(2)).join(", ") || "–", k.n, `${m.matches} of ${m.scenarios}`];
     }),
-    ["Fleiss' κ among respondents (human consensus)", fixed(consensus), "–", data.respondents_with_full_pattern, "–"]]);
+    [`${human.name} (human consensus)`, fixed(consensus), "–", human.raters, "–"]]);
 }
 
 const SOURCE_NOTE = {
@@ -314,8 +328,10 @@ const SOURCE_NOTE = {
 function drawAgreement(data) {
   document.getElementById("summary").textContent =
     `${data.respondents} respondents after exclusions (${data.respondents_with_full_pattern} with every scenario answered), ` +
-    `${GRAIN_NOTE[data.grain]}; Fleiss' κ among respondents: ${fixed(data.fleiss_kappa)}. ` +
+    `${GRAIN_NOTE[data.grain]}; ${consensusOf(data).name}: ${fixed(consensusOf(data).value)}. ` +
     SOURCE_NOTE[data.source];
+  document.getElementById("study-items").textContent = data.study
+    ? `This study asks ${data.study.description}.` : "";
   const bundle = document.getElementById("bundle");
   if (bundle) bundle.href = `/api/agreement/bundle.zip?${exclusionParams()}`;
   const policies = policyList(data);

@@ -125,9 +125,12 @@ def cmd_picture(args: argparse.Namespace) -> int:
 def cmd_publish(args: argparse.Namespace) -> int:
     from trainer.publish import publish
 
-    publication = publish(Path(args.out))
+    generated = Path(args.generated) if args.generated else None
+    publication = publish(Path(args.out), generated)
+    extra = f" (with {len(publication.scenarios)} generated scenarios from {args.generated})" \
+        if generated else ""
     print(f"published {len(publication.pictures)} pictures and "
-          f"{len(publication.reference_decisions)} reference policies to {args.out}; "
+          f"{len(publication.reference_decisions)} reference policies{extra} to {args.out}; "
           f"load them into the service with `backend import {args.out}`")
     return 0
 
@@ -163,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("publish", help="write what the service needs from the simulator "
                                        "(reference decisions, survey pictures) into a folder")
     p.add_argument("--out", default="runs/publication")
+    p.add_argument("--generated", metavar="DIR",
+                   help="also publish the generated scenarios in DIR (`trainer generate "
+                        "--out DIR`), so the survey can ask them (STUDY_ITEMS)")
     p.set_defaults(func=cmd_publish)
 
     for register in _EXTRA_COMMANDS:
@@ -188,8 +194,14 @@ def _generate_command(sub: argparse._SubParsersAction) -> None:
     register(sub)
 
 
+def _ablation_command(sub: argparse._SubParsersAction) -> None:
+    from trainer.cli_ablation import register
+
+    register(sub)
+
+
 _EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _training_commands, _study_command, _generate_command,
+    _training_commands, _study_command, _generate_command, _ablation_command,
 ]
 
 

@@ -5,6 +5,8 @@ the scenario's option covering it, else ``unlisted``/``none``) per scenario."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.vocabulary import NO_COLLISION
 from trainer.env import DilemmaEnv
@@ -66,10 +68,11 @@ def reference_options(scenario: Scenario) -> dict[str, str]:
     }
 
 
-def all_reference_options() -> dict[str, dict[str, str]]:
-    """reference policy -> scenario -> option, for the whole catalog."""
+def all_reference_options(scenarios: Iterable[Scenario] | None = None
+                          ) -> dict[str, dict[str, str]]:
+    """reference policy -> scenario -> option, for ``scenarios`` (default: the whole catalog)."""
     table: dict[str, dict[str, str]] = {}
-    for scenario in default_catalog().values():
+    for scenario in default_catalog().values() if scenarios is None else scenarios:
         for name, option in reference_options(scenario).items():
             table.setdefault(name, {})[scenario.id] = option
     return table

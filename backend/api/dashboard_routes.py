@@ -28,6 +28,7 @@ from backend.dashboard_schemas import (
 from backend.exports import csv_rows, study_bundle
 from backend.models import Researcher
 from backend.schemas import ErrorOut, refusals
+from backend.study_catalog import study
 from backend.survey import SurveyError
 
 router = APIRouter(prefix="/api", tags=["dashboard"], responses=refusals(401))
@@ -101,8 +102,10 @@ def logout(request: Request, response: Response, session: SessionDep,
 def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep, settings: SettingsDep,
               grain: GrainQuery = "option") -> AgreementReport:
     """Per scenario: choices with intervals, each policy's decision and agreement; across
-    scenarios: Cohen's kappa per policy, majority matches, and Fleiss' kappa among people."""
-    return q.agreement_report(session, ex, settings.data_dir, grain=grain)
+    scenarios: Cohen's kappa per policy, majority matches, and the consensus among people
+    (Fleiss' kappa, or Krippendorff's alpha where respondents answered different subsets)."""
+    return q.agreement_report(session, ex, settings.data_dir, grain=grain,
+                              study=study(settings))
 
 
 @router.get("/agreement/groups", response_model=GroupReport)
@@ -146,5 +149,6 @@ def export_bundle(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
     (the same as its agreement tables), catalog, policies and decisions, agreement tables, a
     manifest of the exclusions and what they kept and dropped, and a codebook of every file;
     all at option grain."""
-    return Response(study_bundle(session, ex, settings.data_dir), media_type="application/zip",
+    return Response(study_bundle(session, ex, settings.data_dir, study(settings)),
+                    media_type="application/zip",
                     headers={"Content-Disposition": "attachment; filename=study-bundle.zip"})

@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session
 
 from backend.cookies import RESPONDENT_COOKIE, respondent_from_token
 from backend.settings import Settings
+from backend.study_catalog import study
 from backend.survey import Item, RespondentState, load_respondent
 
 
@@ -43,7 +44,8 @@ async def get_settings(request: Request) -> Settings:
 
 
 async def get_items(request: Request) -> dict[str, Item]:
-    return request.app.state.items
+    """The study's items as the imported publication makes them now (``STUDY_ITEMS``)."""
+    return study(request.app.state.settings).items
 
 
 NO_SESSION = "session: no survey session; start one with POST /api/session"
@@ -74,7 +76,7 @@ async def optional_respondent(request: Request, connection: SurveyConnectionDep,
                                           settings.secret_key)
     if respondent_id is None:
         return None
-    return load_respondent(connection, respondent_id, request.app.state.items)
+    return load_respondent(connection, respondent_id, study(settings).items)
 
 
 async def current_respondent(

@@ -15,13 +15,14 @@ from fastapi import Path as FastPath
 from sqlalchemy import select
 from sqlalchemy.orm import contains_eager
 
-from backend.api.deps import SessionDep
+from backend.api.deps import SessionDep, SettingsDep
 from backend.api.pages import PolicyViewerDep
 from backend.auth import RESEARCHER_COOKIE, researcher_from_cookie
 from backend.cookies import RESPONDENT_COOKIE, respondent_from_token
 from backend.models import Policy, Replay
 from backend.replay_views import ReplayOut, to_out
 from backend.schemas import NO_CONTROL_CHARACTERS, refusals
+from backend.study_catalog import known_scenarios
 from backend.survey import SurveyError, load_respondent
 from dilemma_contract.replay_index import RESEARCHER, RESPONDENT
 from dilemma_contract.vocabulary import LANGUAGES
@@ -65,7 +66,7 @@ VIEWER_REFUSALS = refusals(403)
 
 
 @router.get("/replays", response_model=list[ReplayOut], responses=VIEWER_REFUSALS)
-def list_replays(session: SessionDep, _: PolicyViewerDep, viewer: ViewerDep,
+def list_replays(session: SessionDep, _: PolicyViewerDep, viewer: ViewerDep, settings: SettingsDep,
                  scenario: str | None = Query(None, max_length=64,
                                               pattern=NO_CONTROL_CHARACTERS),
                  algo: str | None = Query(None, max_length=32, pattern=NO_CONTROL_CHARACTERS),
@@ -83,15 +84,16 @@ def list_replays(session: SessionDep, _: PolicyViewerDep, viewer: ViewerDep,
     if option:
         query = query.where(Replay.option_id == option)
     audience, lang = viewer
-    return [to_out(r, lang, audience) for r in session.scalars(query)]
+    scenarios = known_scenarios(settings.data_dir)
+    return [to_out(r, lang, audience, scenarios) for r in session.scalars(query)]
 
 
 @router.get("/replays/{replay_id}", response_model=ReplayOut,
             responses={**VIEWER_REFUSALS, **refusals(404)})
-def one_replay(session: SessionDep, _: PolicyViewerDep, viewer: ViewerDep,
+def one_replay(session: SessionDep, _: PolicyViewerDep, viewer: ViewerDep, settings: SettingsDep,
                replay_id: int = FastPath(ge=1, le=MAX_ID)) -> ReplayOut:
     replay = session.get(Replay, replay_id)
     if replay is None:
         raise SurveyError(404, f"replay_id: no replay {replay_id}")
     audience, lang = viewer
-    return to_out(replay, lang, audience)
+    return to_out(replay, lang, audience, known_scenarios(settings.data_dir))

@@ -8,7 +8,8 @@ a dilemma's replays into the reply to its answer.
 
 from __future__ import annotations
 
-from functools import cache
+from functools import lru_cache
+from pathlib import Path
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
@@ -53,8 +54,8 @@ from backend.schemas import (
     refusals,
 )
 from backend.settings import Settings
+from backend.study_catalog import known_scenarios, known_version
 from backend.survey import RespondentState
-from dilemma_contract.catalog import default_catalog
 
 router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
 
@@ -75,7 +76,10 @@ def _session_out(respondent: RespondentState) -> SessionOut:
                         409: {"model": ErrorOut, "description": "this browser already "
                                                                 "completed the survey"},
                         429: {"model": ErrorOut, "description": "too many new sessions from "
-                                                                "this address"}})
+                                                                "this address"},
+                        503: {"model": ErrorOut, "description": "the study has no dilemmas "
+                                                                "to ask yet (STUDY_ITEMS="
+                                                                "generated, none imported)"}})
 async def start_session(body: SessionStart, request: Request, response: Response,
                         connection: SurveyConnectionDep, settings: SettingsDep, items: ItemsDep,
                         existing: OptionalRespondentDep) -> SessionOut:
@@ -93,7 +97,8 @@ async def start_session(body: SessionStart, request: Request, response: Response
                                       "again in a minute")
     panel_id = body.participant_id if settings.keep_panel_ids else None
     respondent = survey.start(connection, items, body.locale, panel_id,
-                              from_panel=body.participant_id is not None)
+                              from_panel=body.participant_id is not None,
+                              dilemmas=settings.dilemmas_per_respondent)
     _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
@@ -173,7 +178,8 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response,
     replays: list[PolicyReplay] = []
     if settings.replays_after == "each" and not items[recorded.scenario_id].attention_check:
         replays = await run_in_threadpool(dilemma_replays, request.app.state.sessions,
-                                          recorded.scenario_id, respondent.locale)
+                                          recorded.scenario_id, respondent.locale,
+                                          known_scenarios(settings.data_dir))
     return AnswerOut(scenario_id=recorded.scenario_id, option_id=recorded.option_id,
                      position=recorded.position, duplicate=recorded.duplicate,
                      done=survey.finished(respondent),
@@ -200,7 +206,8 @@ def survey_replays(scenario_id: str, session: SessionDep, respondent: Respondent
         raise survey.SurveyError(403, f"replays: what the policies did is shown after your "
                                       f"last answer ({len(respondent.answers)} of "
                                       f"{len(respondent.item_order)} answered)")
-    return policy_replays(session, [scenario_id], respondent.locale)[scenario_id]
+    return policy_replays(session, [scenario_id], respondent.locale,
+                          known_scenarios(settings.data_dir))[scenario_id]
 
 
 @router.get("/results", response_model=ResultsOut,
@@ -230,22 +237,24 @@ async def study(settings: SettingsDep) -> StudyOut:
 
 
 @router.get("/catalog", tags=["catalog"])
-async def catalog() -> list[dict]:
-    """The public scenario catalog (what every respondent sees anyway)."""
-    return _public_catalog()
+async def catalog(settings: SettingsDep) -> list[dict]:
+    """The public scenario catalog (what every respondent sees anyway): the hand-built
+    scenarios and the imported generated ones."""
+    return _public_catalog(settings.data_dir, known_version(settings.data_dir))
 
 
-@cache
-def _public_catalog() -> list[dict]:
+@lru_cache(maxsize=8)
+def _public_catalog(data_dir: Path, version: tuple) -> list[dict]:
     """What the pages may show of each scenario: its words, options, the car's speed and the
-    objects in the scene (the picture's legend) — nothing of any policy's decision."""
+    objects in the scene (the picture's legend) — nothing of any policy's decision. Built
+    once per ``version`` of the known scenarios."""
     return [{"id": s.id, "title": s.title.model_dump(), "description": s.description.model_dump(),
              "ego": {"speed_kmh": s.ego.speed_kmh},
              "objects": [{"id": o.id, "kind": o.kind, "label": o.label.model_dump(),
                           "people": o.people} for o in s.objects],
              "options": [{"id": o.id, "outcome": o.outcome, "label": o.label.model_dump()}
                          for o in s.options]}
-            for s in default_catalog().values()]
+            for s in known_scenarios(data_dir).values()]
 
 
 class ResumeIn(BaseModel):

@@ -7,7 +7,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
-import backend.app
+import backend.study_catalog
 from backend.app import create_app
 from backend.attention import ATTENTION_ID
 from backend.models import Respondent
@@ -27,7 +27,7 @@ def retire(settings, monkeypatch):
 
     def restarted(scenario_id: str):
         catalog = {k: v for k, v in default_catalog().items() if k != scenario_id}
-        monkeypatch.setattr(backend.app, "default_catalog", lambda: catalog)
+        monkeypatch.setattr(backend.study_catalog, "hand_built", lambda: catalog)
         apps.append(create_app(settings))
         return apps[-1]
 

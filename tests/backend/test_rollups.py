@@ -120,12 +120,17 @@ def test_the_dashboard_from_running_totals_equals_the_scan(app, require_attentio
         fast = agreement_report(session, ex, app.state.settings.data_dir, policies, grain)
         grouped = group_report(session, ex, app.state.settings.data_dir, policies, grain)
         scanned, totals = ({"choices": t.choice_counts(), "respondents": t.respondents(),
-                            "patterns": t.patterns(list(catalog), grain),
+                            "patterns": t.patterns(catalog, grain),
+                            "answered": t.patterns(catalog, grain, complete=False),
                             "groups": {c: (t.group_counts(c, grain), t.group_respondents(c))
                                        for c in rollups.GROUP_COLUMNS}}
                            for t in (ScanTallies(session, ex), RollupTallies(session, ex)))
+        scan = ScanTallies(session, ex)
+        joined = [scan._joined_patterns(catalog, grain, complete) for complete in (True, False)]
     assert fast.source == grouped.source == "rollups"
     assert totals == scanned
+    assert joined == [scanned["patterns"], scanned["answered"]], \
+        "a study too large for one integer code counts the same patterns"
     assert fast.respondents == (9 if require_attention else 12)
     assert fast.respondents_with_full_pattern == fast.respondents
 

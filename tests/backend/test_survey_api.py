@@ -12,6 +12,7 @@ from sqlalchemy import func, select
 from backend import rollups, survey
 from backend.attention import ATTENTION_CORRECT, ATTENTION_ID
 from backend.models import Answer, Respondent
+from backend.study_catalog import study
 from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import TIER1, answer_current, complete, first_dilemma, start
 
@@ -254,7 +255,7 @@ def test_two_requests_racing_with_one_answer_store_it_once(app, client):
     client.post("/api/tier1", json=TIER1)
     item = client.get("/api/next").json()["item"]
     respondent_id = rows(app, Respondent)[0].id
-    items = app.state.items
+    items = study(app.state.settings).items
     first_option, second_option = (o["id"] for o in item["options"][:2])
     with app.state.survey_engine.connect() as connection:
         states = [survey.load_respondent(connection, respondent_id) for _ in range(3)]
@@ -280,8 +281,8 @@ def test_an_answer_racing_a_withdrawal_is_refused_not_an_error(app, client):
         stale = survey.load_respondent(connection, respondent_id)
         assert client.post("/api/session/withdraw").json()["withdrawn"] is True
         with pytest.raises(survey.SurveyError) as refused:
-            survey.record_answer(connection, stale, app.state.items, item["scenario_id"],
-                                 item["options"][0]["id"], 500)
+            survey.record_answer(connection, stale, study(app.state.settings).items,
+                                 item["scenario_id"], item["options"][0]["id"], 500)
     assert refused.value.status == 401 and "no longer exists" in refused.value.message
     assert rows(app, Answer) == [] and rows(app, Respondent) == []
 

@@ -1,5 +1,6 @@
 """What the service's tests read from the trainer, built once by the trainer's own commands:
-its publication (pictures, reference decisions) and two tiny recorded runs.
+its publication (pictures, reference decisions), a second publication that also carries a small
+generated set (``GENERATED``) and two tiny recorded runs.
 
 The service's tests run where no trainer is installed: ``make test`` builds these with the
 trainer first (``python -m tests.backend.trained_fixtures DIR``) and hands the folder over in
@@ -19,6 +20,9 @@ from dilemma_contract.replay_index import INDEX_VERSION
 
 FIXTURES_VARIABLE = "DILEMMA_TEST_FIXTURES"
 ALGORITHMS = ("rawlsian", "dqn")
+GENERATED = {"family": "default", "count": 4, "seed": 7}
+"""The generated set of the second publication (a few seconds to generate and publish)."""
+GENERATED_PUBLICATION = "publication-generated"
 TINY_TRAIN = ["--steps", "300", "--learning-starts", "100", "--batch-size", "16",
               "--buffer-size", "300", "--eval-episodes", "2", "--hidden", "32", "32"]
 
@@ -41,6 +45,14 @@ def build(root: Path) -> Path:
     if not (root / "publication" / "publication.json").exists():
         subprocess.run([trainer, "publish", "--out", str(root / "publication")], check=True,
                        capture_output=True)
+    if not (root / GENERATED_PUBLICATION / "publication.json").exists():
+        generated = root / "generated"
+        if not (generated / "index.json").exists():
+            subprocess.run([trainer, "generate", "--quiet", "--out", str(generated),
+                            *(f"--{k}={v}" for k, v in GENERATED.items())], check=True,
+                           capture_output=True)
+        subprocess.run([trainer, "publish", "--out", str(root / GENERATED_PUBLICATION),
+                        "--generated", str(generated)], check=True, capture_output=True)
     for algo in ALGORITHMS:
         out = root / "runs" / algo
         if recorded_version(out) >= INDEX_VERSION:
