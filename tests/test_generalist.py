@@ -190,3 +190,28 @@ def test_a_generalist_with_the_object_set_network_trains_and_is_judged(tmp_path)
     assert report.held_out.scenarios == len(HELD_OUT)
     saved = json.loads((tmp_path / "run" / "config.json").read_text())
     assert saved["network"] == "objects"
+
+
+def test_a_generalist_is_recorded_on_a_generated_set_and_named_by_its_set(tmp_path, capsys):
+    """``trainer record RUN --scenarios DIR``: one nominal episode per scenario of the folder,
+    the decision read with that scenario's own options; the policy is named by its set, so
+    the service tells it from a specialist of the same seed."""
+    from dilemma_contract.replay_index import ReplayIndex
+    from trainer.cli import main
+
+    config = tiny(scenario_dir(tmp_path / "train-set", TRAINING))
+    Trainer(config, tmp_path / "run", show_progress=False).train()
+    assert main(["record", str(tmp_path / "run"), "--out", str(tmp_path / "replays")]) == 2
+    assert "generalist" in capsys.readouterr().err
+    moving = scenario_dir(tmp_path / "held", HELD_OUT)
+    shutil.copyfile(MOVING, moving / MOVING.name)
+    assert main(["record", str(tmp_path / "run"), "--scenarios", str(moving),
+                 "--out", str(tmp_path / "replays")]) == 0
+    index = ReplayIndex.model_validate_json((tmp_path / "replays" / "index.json").read_text())
+    assert index.policy.trained_on == "general-train-set"
+    assert index.policy.name == "rawlsian-general-train-set-seed0"
+    assert sorted(e.scenario for e in index.entries) == sorted((*HELD_OUT, MOVING.stem))
+    for entry in index.entries:
+        scenario = load_scenario_file(moving / f"{entry.scenario}.toml")
+        assert entry.option in {*scenario.option_ids, "none", "unlisted"}
+        assert (tmp_path / "replays" / entry.replay).stat().st_size > 0

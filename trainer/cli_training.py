@@ -154,11 +154,15 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from dilemma_contract.catalog import default_catalog
+    from dilemma_contract.catalog import default_catalog, load_catalog
     from dilemma_contract.replay_index import INDEX_NAME
     from trainer.policy_recording import record_policy
 
-    scenarios = list(default_catalog()) if args.all else [args.scenario] if args.scenario else None
+    if args.scenarios:
+        scenarios = list(load_catalog(Path(args.scenarios)).values())
+    else:
+        scenarios = list(default_catalog()) if args.all else \
+            [args.scenario] if args.scenario else None
     out = Path(args.out) if args.out else Path(args.path) / "replays"
     index = record_policy(Path(args.path), scenarios, args.episodes, out, args.language)
     for entry in index.entries:
@@ -295,6 +299,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--scenario", help="one scenario (default: the one trained on)")
     group.add_argument("--all", action="store_true", help="every catalog scenario")
+    group.add_argument("--scenarios", metavar="DIR",
+                       help="every scenario file in DIR (a generated set: trainer generate)")
     p.add_argument("--episodes", type=int, default=1,
                    help="episodes per scenario; the first is noise-free, the rest noisy")
     p.add_argument("--out", help="output directory (default RUN/replays)")
