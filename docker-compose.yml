@@ -40,6 +40,8 @@ services:
       COMPLETION_REDIRECT_URL: ${COMPLETION_REDIRECT_URL:-}
       HTTPS: ${HTTPS:-false}
       EVENT_LOOP: ${EVENT_LOOP:-auto}
+      STUDY_ITEMS: ${STUDY_ITEMS:-catalog}
+      DILEMMAS_PER_RESPONDENT: ${DILEMMAS_PER_RESPONDENT:-0}
     ports:
       - "8000:8000"
     volumes:
