@@ -108,6 +108,10 @@ def test_a_tiny_ablation_trains_every_arm_and_its_report_agrees_with_the_runs(ti
         sum(o.final.matches / o.final.episodes for o in accident) / 2, abs=1e-4)
     assert scenes_paper.steps_median_accident == pytest.approx(
         sum(censored_steps(o, plan) for o in accident) / 2)
+    uniform = [o for o in outcomes if o.task == "junction" and o.arm == "paper-uniform"]
+    assert (scenes_paper.relapses_accident, scenes_paper.relapses_uniform) == (
+        sum(o.relapses for o in accident), sum(o.relapses for o in uniform))
+    assert "relapses" in scenes_paper.verdict
     written = write_report(outcomes, plan, out, "trainer ablation (test)", out / "copy.md")
     text = (out / "ablation.md").read_text()
     assert text == (out / "copy.md").read_text() and "## Conclusion" in text

@@ -83,6 +83,7 @@ class Comparison(BaseModel):
     final_p: float | None
     relapses_accident: int
     relapses_uniform: int
+    relapses_p: float | None
     verdict: str
 
 
@@ -140,14 +141,19 @@ def compare(group: str, reward: str, by_key: dict[tuple, SeedOutcome], plan: Abl
     final_a = [final_match(a) for a, _ in pairs]
     final_u = [final_match(u) for _, u in pairs]
     differences = [x - y for x, y in zip(steps_a, steps_u, strict=True)]
+    relapses_a = [float(a.relapses) for a, _ in pairs]
+    relapses_u = [float(u.relapses) for _, u in pairs]
     steps_p, final_p = _paired_p(steps_a, steps_u), _paired_p(final_a, final_u)
+    relapses_p = _paired_p(relapses_a, relapses_u)
     median_difference = float(statistics.median(differences)) if differences else 0.0
     mean_final_difference = float(np.mean(final_a) - np.mean(final_u)) if pairs else 0.0
     verdict = "; ".join([
         _verdict(steps_p, median_difference, bar, "steps to oracle level",
                  "accident replay faster", "accident replay slower"),
         _verdict(final_p, -mean_final_difference, bar, "final oracle match",
-                 "accident replay higher", "accident replay lower")])
+                 "accident replay higher", "accident replay lower"),
+        _verdict(relapses_p, sum(relapses_a) - sum(relapses_u), bar, "relapses",
+                 "fewer with accident replay", "more with accident replay")])
     return Comparison(
         group=group, reward=reward, pairs=len(pairs),
         steps_median_accident=float(statistics.median(steps_a)) if pairs else 0.0,
@@ -158,26 +164,34 @@ def compare(group: str, reward: str, by_key: dict[tuple, SeedOutcome], plan: Abl
         final_mean_uniform=round(float(np.mean(final_u)), 4) if pairs else 0.0,
         final_p=final_p,
         relapses_accident=sum(a.relapses for a, _ in pairs),
-        relapses_uniform=sum(u.relapses for _, u in pairs), verdict=verdict)
+        relapses_uniform=sum(u.relapses for _, u in pairs), relapses_p=relapses_p,
+        verdict=verdict)
 
 
 def conclusion(comparisons: list[Comparison], bar: float) -> list[str]:
+    def below(p: float | None) -> bool:
+        return p is not None and p < bar
+
     measured = [c for c in comparisons
-                if (c.steps_p is not None and c.steps_p < bar)
-                or (c.final_p is not None and c.final_p < bar)]
+                if below(c.steps_p) or below(c.final_p) or below(c.relapses_p)]
     lines = []
     if not measured:
         lines.append(f"No comparison shows a measured effect of accident replay (every p ≥ "
                      f"{bar:.4f}, the Bonferroni bar for {len(comparisons)} comparisons per "
                      "measure): at these budgets and seeds the data do not support the claim "
-                     "that replaying accidents more often makes the choice faster or more stable.")
+                     "that replaying accidents more often makes the choice faster, better or "
+                     "more stable.")
     for c in measured:
         lines.append(f"{c.group}, {c.reward} reward: {c.verdict}.")
-    for c in comparisons:
-        if c.relapses_accident != c.relapses_uniform:
-            lines.append(f"{c.group}, {c.reward} reward: relapses after reaching oracle level, "
-                         f"accident {c.relapses_accident} vs uniform {c.relapses_uniform} over "
-                         f"{c.pairs} runs each.")
+    fewer = [c for c in comparisons if c.relapses_accident < c.relapses_uniform]
+    more = [c for c in comparisons if c.relapses_accident > c.relapses_uniform]
+    if fewer or more:
+        lines.append(
+            f"Relapses after first reaching oracle level (the stability the claim is about): "
+            f"fewer with accident replay in {len(fewer)} of {len(comparisons)} comparisons, "
+            f"more in {len(more)}; in total {sum(c.relapses_accident for c in comparisons)} "
+            f"with accident replay against {sum(c.relapses_uniform for c in comparisons)} "
+            "with uniform memory (per comparison: the table below, with its p).")
     return lines
 
 
@@ -224,8 +238,8 @@ def report_markdown(report: AblationReport, command: str) -> str:
         "## Accident against uniform memory (paired by task and seed, Wilcoxon signed-rank)", "",
         "| group | reward | pairs | steps to level, accident / uniform (median) | "
         "accident − uniform, median pair [95% CI] | p | final match, accident / uniform | p | "
-        "relapses, accident / uniform |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "relapses, accident / uniform | p |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in report.comparisons:
         low, high = c.steps_difference_ci95
@@ -234,7 +248,7 @@ def report_markdown(report: AblationReport, command: str) -> str:
             f"{c.steps_median_uniform:,.0f} | {c.steps_median_difference:+,.0f} "
             f"[{low:+,.0f}, {high:+,.0f}] | {_p(c.steps_p)} | {c.final_mean_accident:.3f} / "
             f"{c.final_mean_uniform:.3f} | {_p(c.final_p)} | {c.relapses_accident} / "
-            f"{c.relapses_uniform} |")
+            f"{c.relapses_uniform} | {_p(c.relapses_p)} |")
     lines += ["", f"A difference is called measured below p = {report.bar:.4f} (0.05 over the "
               "comparisons of one measure).", "", "## Every arm", "",
               "| group | task | arm | runs | reached level | steps to level, median [quartiles] "
