@@ -33,10 +33,23 @@ def get_session(request: Request) -> Iterator[Session]:
         yield session
 
 
+def survey_connection(request: Request) -> Connection:
+    """An autocommit connection for the survey's Core statements (see backend.survey), for
+    use in a ``with`` block."""
+    return request.app.state.survey_engine.connect()
+
+
 async def get_survey_connection(request: Request) -> AsyncIterator[Connection]:
-    """An autocommit connection for the survey's Core statements (see backend.survey)."""
-    with request.app.state.survey_engine.connect() as connection:
+    """The same, as a dependency."""
+    with survey_connection(request) as connection:
         yield connection
+
+
+def hot_path_context(request: Request) -> tuple[Settings, dict[str, Item]]:
+    """The settings and the study's items, read directly: the survey's busiest routes skip
+    FastAPI's dependency machinery, which cost more per request than their statement."""
+    settings = request.app.state.settings
+    return settings, study(settings).items
 
 
 async def get_settings(request: Request) -> Settings:

@@ -23,8 +23,10 @@ from backend.api.deps import (
     SessionDep,
     SettingsDep,
     SurveyConnectionDep,
+    hot_path_context,
     require_respondent,
     respondent_id_from_cookie,
+    survey_connection,
 )
 from backend.cookies import (
     RESPONDENT_COOKIE,
@@ -156,23 +158,23 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None,
                               "description": "not a dilemma or option of this survey, out of "
                                              "turn, or a changed answer (after the last one, "
                                              "every answer is locked)"}})
-async def submit_answer(body: AnswerIn, request: Request, response: Response,
-                        connection: SurveyConnectionDep, items: ItemsDep,
-                        settings: SettingsDep) -> AnswerOut:
+async def submit_answer(body: AnswerIn, request: Request, response: Response) -> AnswerOut:
     """Store an answer; sending the same answer again stores nothing new (200). The reply
     carries the next dilemma, saving the browser a round trip. An answer in turn is checked
     and stored in one statement (``survey.record_in_turn``); any other is decided with the
     respondent loaded."""
+    settings, items = hot_path_context(request)
     respondent_id = respondent_id_from_cookie(request, settings)
-    in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
-                                    body.option_id, body.time_to_answer_ms)
-    if in_turn is not None:
-        recorded, respondent = in_turn
-    else:
-        respondent = require_respondent(
-            survey.load_respondent(connection, respondent_id, items))
-        recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
+    with survey_connection(request) as connection:
+        in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
                                         body.option_id, body.time_to_answer_ms)
+        if in_turn is not None:
+            recorded, respondent = in_turn
+        else:
+            respondent = require_respondent(
+                survey.load_respondent(connection, respondent_id, items))
+            recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
+                                            body.option_id, body.time_to_answer_ms)
     if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
     replays: list[PolicyReplay] = []
