@@ -25,7 +25,7 @@ from backend.api import (
     vocabulary_routes,
 )
 from backend.api.pages import FRONTEND_DIR, policy_refusal
-from backend.db import autocommit, make_engine, session_factory
+from backend.db import LoopConnection, autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
 from backend.security import SecurityHeaders
@@ -100,6 +100,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.engine = engine
     app.state.sessions = session_factory(engine)
     app.state.survey_engine = autocommit(engine)
+    app.state.loop_connection = LoopConnection(app.state.survey_engine)
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
 

@@ -6,6 +6,7 @@ client's retry (answers are idempotent) gets a fresh one."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -55,6 +56,42 @@ def transaction(autocommit_connection: Connection) -> Iterator[Connection]:
     finally:
         if not connection.invalidated:
             connection.execution_options(isolation_level=AUTOCOMMIT)
+
+
+class LoopConnection:
+    """One autocommit connection kept open for the survey's busiest routes.
+
+    Those routes run on a worker's event loop and never await between their statements, so
+    the loop can only ever use the connection for one request at a time: checking one out of
+    the pool and back in for every request (the pool's bookkeeping and reset) cost more CPU
+    than the request's statement. Should another thread ask while it is in use (a test's
+    second client), that caller gets a pooled connection instead. A connection the database
+    dropped is replaced on the next use (the request that met the drop is refused with 503,
+    as with a pooled one); one an error left in a transaction is rolled back."""
+
+    def __init__(self, engine: Engine) -> None:
+        self._engine = engine
+        self._lock = threading.Lock()
+        self._connection: Connection | None = None
+
+    @contextmanager
+    def use(self) -> Iterator[Connection]:
+        if not self._lock.acquire(blocking=False):
+            with self._engine.connect() as pooled:
+                yield pooled
+            return
+        try:
+            connection = self._connection
+            if connection is None or connection.closed or connection.invalidated:
+                connection = self._connection = self._engine.connect()
+            try:
+                yield connection
+            except BaseException:
+                if not connection.invalidated:
+                    connection.rollback()
+                raise
+        finally:
+            self._lock.release()
 
 
 def session_factory(engine: Engine) -> sessionmaker[Session]:

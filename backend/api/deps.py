@@ -15,6 +15,7 @@ Two kinds of database access, by how long it may take:
 from __future__ import annotations
 
 from collections.abc import AsyncIterator, Iterator
+from contextlib import AbstractContextManager
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
@@ -33,16 +34,17 @@ def get_session(request: Request) -> Iterator[Session]:
         yield session
 
 
-def survey_connection(request: Request) -> Connection:
-    """An autocommit connection for the survey's Core statements (see backend.survey), for
-    use in a ``with`` block."""
-    return request.app.state.survey_engine.connect()
-
-
 async def get_survey_connection(request: Request) -> AsyncIterator[Connection]:
-    """The same, as a dependency."""
-    with survey_connection(request) as connection:
+    """An autocommit connection for the survey's Core statements (see backend.survey), from
+    the pool: the routes that take it may run in the thread pool."""
+    with request.app.state.survey_engine.connect() as connection:
         yield connection
+
+
+def loop_connection(request: Request) -> AbstractContextManager[Connection]:
+    """The worker's own autocommit connection (``backend.db.LoopConnection``), for a ``with``
+    block in an ``async def`` route that does not await inside it."""
+    return request.app.state.loop_connection.use()
 
 
 def hot_path_context(request: Request) -> tuple[Settings, dict[str, Item]]:
@@ -83,13 +85,20 @@ def require_respondent(respondent: RespondentState | None) -> RespondentState:
     return respondent
 
 
-async def optional_respondent(request: Request, connection: SurveyConnectionDep,
-                              settings: SettingsDep) -> RespondentState | None:
+def cookie_respondent(request: Request, connection: Connection, settings: Settings,
+                      items: dict[str, Item]) -> RespondentState | None:
+    """The respondent this browser's cookie names, loaded; None without a valid cookie or a
+    stored respondent (``optional_respondent`` for the routes that skip dependencies)."""
     respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
                                           settings.secret_key)
     if respondent_id is None:
         return None
-    return load_respondent(connection, respondent_id, study(settings).items)
+    return load_respondent(connection, respondent_id, items)
+
+
+async def optional_respondent(request: Request, connection: SurveyConnectionDep,
+                              settings: SettingsDep) -> RespondentState | None:
+    return cookie_respondent(request, connection, settings, study(settings).items)
 
 
 async def current_respondent(

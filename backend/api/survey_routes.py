@@ -23,10 +23,11 @@ from backend.api.deps import (
     SessionDep,
     SettingsDep,
     SurveyConnectionDep,
+    cookie_respondent,
     hot_path_context,
+    loop_connection,
     require_respondent,
     respondent_id_from_cookie,
-    survey_connection,
 )
 from backend.cookies import (
     RESPONDENT_COOKIE,
@@ -82,25 +83,27 @@ def _session_out(respondent: RespondentState) -> SessionOut:
                         503: {"model": ErrorOut, "description": "the study has no dilemmas "
                                                                 "to ask yet (STUDY_ITEMS="
                                                                 "generated, none imported)"}})
-async def start_session(body: SessionStart, request: Request, response: Response,
-                        connection: SurveyConnectionDep, settings: SettingsDep, items: ItemsDep,
-                        existing: OptionalRespondentDep) -> SessionOut:
+async def start_session(body: SessionStart, request: Request, response: Response
+                        ) -> SessionOut:
     """Consent and start, or resume the session this browser already has."""
-    if existing is not None:
-        if existing.completed_at is not None:
-            raise survey.SurveyError(409, "session: this browser has already completed the "
-                                          "survey")
-        response.status_code = status.HTTP_200_OK
-        return _session_out(existing)
-    address = request.client.host if request.client else "unknown"
-    if not SESSION_STARTS.allow(connection, address, settings.secret_key,
-                                settings.session_starts_per_minute):
-        raise survey.SurveyError(429, "session: too many new sessions from this address; try "
-                                      "again in a minute")
-    panel_id = body.participant_id if settings.keep_panel_ids else None
-    respondent = survey.start(connection, items, body.locale, panel_id,
-                              from_panel=body.participant_id is not None,
-                              dilemmas=settings.dilemmas_per_respondent)
+    settings, items = hot_path_context(request)
+    with loop_connection(request) as connection:
+        existing = cookie_respondent(request, connection, settings, items)
+        if existing is not None:
+            if existing.completed_at is not None:
+                raise survey.SurveyError(409, "session: this browser has already completed "
+                                              "the survey")
+            response.status_code = status.HTTP_200_OK
+            return _session_out(existing)
+        address = request.client.host if request.client else "unknown"
+        if not SESSION_STARTS.allow(connection, address, settings.secret_key,
+                                    settings.session_starts_per_minute):
+            raise survey.SurveyError(429, "session: too many new sessions from this address; "
+                                          "try again in a minute")
+        panel_id = body.participant_id if settings.keep_panel_ids else None
+        respondent = survey.start(connection, items, body.locale, panel_id,
+                                  from_panel=body.participant_id is not None,
+                                  dilemmas=settings.dilemmas_per_respondent)
     _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
@@ -118,18 +121,22 @@ async def set_locale(body: LocaleIn, connection: SurveyConnectionDep,
 
 
 @router.post("/tier1", response_model=Tier1Out)
-async def submit_tier1(body: Tier1, connection: SurveyConnectionDep, respondent: RespondentDep,
-                       items: ItemsDep, settings: SettingsDep) -> Tier1Out:
+async def submit_tier1(body: Tier1, request: Request) -> Tier1Out:
     """Store the questions about the respondent; the reply carries the first dilemma."""
-    survey.set_tier1(connection, respondent, body.model_dump())
+    settings, items = hot_path_context(request)
+    with loop_connection(request) as connection:
+        respondent = require_respondent(cookie_respondent(request, connection, settings, items))
+        survey.set_tier1(connection, respondent, body.model_dump())
     return Tier1Out(**_session_out(respondent).model_dump(),
                     next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
 
 
 @router.get("/next", response_model=NextOut)
-async def next_dilemma(respondent: RespondentDep, items: ItemsDep,
-                       settings: SettingsDep) -> NextOut:
+async def next_dilemma(request: Request) -> NextOut:
     """The current dilemma, its options in this respondent's stored order."""
+    settings, items = hot_path_context(request)
+    with loop_connection(request) as connection:
+        respondent = require_respondent(cookie_respondent(request, connection, settings, items))
     return _next_out(respondent, items, survey.next_item_id(respondent), settings)
 
 
@@ -165,7 +172,7 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
     respondent loaded."""
     settings, items = hot_path_context(request)
     respondent_id = respondent_id_from_cookie(request, settings)
-    with survey_connection(request) as connection:
+    with loop_connection(request) as connection:
         in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
                                         body.option_id, body.time_to_answer_ms)
         if in_turn is not None:
