@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from datetime import datetime
 
 from sqlalchemy import (
-    JSON,
     Connection,
     bindparam,
     delete,
@@ -30,7 +29,6 @@ from sqlalchemy import (
     insert,
     literal_column,
     select,
-    text,
     update,
 )
 from sqlalchemy.exc import IntegrityError
@@ -153,13 +151,19 @@ def load_respondent(conn: Connection, respondent_id: str,
     the dilemmas retired from the catalog since the respondent started (renamed or removed)
     drop out of their order and answers, so they finish with the dilemmas still asked."""
     row = conn.execute(_LOAD, {"respondent_key": respondent_id}).first()
-    if row is None:
-        return None
-    answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in row.answers.split(LIST_SEPARATOR)
-                   ) if row.answers else {}
-    respondent = RespondentState(row.id, row.locale, row.item_order, row.option_orders,
-                                 row.tier1_at, row.completed_at, answers, row.attention_passed,
-                                 {c: row._mapping[c] for c in rollups.GROUP_COLUMNS})
+    return None if row is None else _respondent(conn, tuple(row), items)
+
+
+def _respondent(conn: Connection, row: tuple, items: Mapping[str, Item] | None
+                ) -> RespondentState:
+    """A respondent from a row of ``_LOAD``'s columns, in its order (see load_respondent)."""
+    (respondent_id, locale, order, option_orders, tier1_at, completed_at, passed,
+     *groups, stored) = row
+    answers = dict(pair.split(PAIR_SEPARATOR, 1) for pair in stored.split(LIST_SEPARATOR)
+                   ) if stored else {}
+    respondent = RespondentState(respondent_id, locale, order, option_orders, tier1_at,
+                                 completed_at, answers, passed,
+                                 dict(zip(rollups.GROUP_COLUMNS, groups, strict=True)))
     if items is not None and not all(i in items for i in respondent.item_order):
         _skip_retired(conn, respondent, items)
     return respondent
@@ -292,55 +296,86 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
 
-_IN_TURN = text("""
+_IN_TURN = """
 WITH r AS (
-    SELECT id, locale, item_order, option_orders, tier1_at FROM respondents
-    WHERE id = :respondent_key AND tier1_at IS NOT NULL AND completed_at IS NULL
+    SELECT id, locale, item_order FROM respondents
+    WHERE id = %(respondent_key)s AND tier1_at IS NOT NULL AND completed_at IS NULL
 ), n AS (
-    SELECT count(*) AS answered FROM answers WHERE respondent_id = :respondent_key
+    SELECT count(*) AS answered FROM answers WHERE respondent_id = %(respondent_key)s
 ), stored AS (
     INSERT INTO answers (respondent_id, scenario_id, option_id, outcome, position,
                          time_to_answer_ms, locale, created_at)
-    SELECT r.id, CAST(:scenario_id AS text), :option_id, :outcome, n.answered, :time_ms,
-           r.locale, :now
+    SELECT r.id, CAST(%(scenario_id)s AS text), %(option_id)s, %(outcome)s, n.answered, %(time_ms)s,
+           r.locale, %(now)s
     FROM r, n
-    WHERE (r.item_order ->> CAST(n.answered AS integer)) = CAST(:scenario_id AS text)
+    WHERE (r.item_order ->> CAST(n.answered AS integer)) = CAST(%(scenario_id)s AS text)
       AND n.answered + 1 < json_array_length(r.item_order)
     ON CONFLICT DO NOTHING
     RETURNING position
+), attention AS (
+    UPDATE respondents SET attention_passed = CAST(%(attention_passed)s AS boolean)
+    WHERE id = %(respondent_key)s AND CAST(%(attention_passed)s AS boolean) IS NOT NULL
+      AND EXISTS (SELECT 1 FROM stored)
 )
-SELECT stored.position, r.locale, r.item_order, r.option_orders, r.tier1_at FROM stored, r
-""").columns(item_order=JSON, option_orders=JSON)
-"""An answer in turn, in one round trip (PostgreSQL): stored only if the respondent exists, gave
-tier 1, has not finished, and ``scenario_id`` is the item after the ones answered — and it is not
-their last (that one settles completion and the running totals, in a transaction)."""
+SELECT stored.position, respondents.id, locale, item_order, option_orders, tier1_at,
+       completed_at, attention_passed, """ + ", ".join(rollups.GROUP_COLUMNS) + """,
+       CASE WHEN stored.position IS NULL THEN (
+           SELECT string_agg(scenario_id || '""" + PAIR_SEPARATOR + """' || option_id,
+                             '""" + LIST_SEPARATOR + """')
+           FROM answers WHERE respondent_id = %(respondent_key)s) END AS answers
+FROM respondents LEFT JOIN stored ON true
+WHERE respondents.id = %(respondent_key)s
+"""
+"""An answer in turn, or else the respondent, in one round trip (PostgreSQL). The answer is
+stored only if the respondent exists, gave tier 1, has not finished, and ``scenario_id`` is the
+item after the ones answered — and it is not their last (that one settles completion and the
+running totals, in a transaction); an attention check's answer sets its result in the same
+statement. When nothing was stored the row carries the respondent as ``_LOAD`` reads them (the
+statement's snapshot: from before it), so the rules can decide without another query."""
+
+
+@dataclass(frozen=True)
+class InTurn:
+    """What ``record_in_turn`` did: stored the answer (``recorded``), or stored nothing and
+    loaded the respondent (None if there is none) for ``record_answer`` to decide."""
+
+    recorded: Recorded | None
+    respondent: RespondentState | None
 
 
 def record_in_turn(conn: Connection, respondent_id: str, items: Mapping[str, Item],
-                   scenario_id: str, option_id: str, time_ms: int
-                   ) -> tuple[Recorded, RespondentState] | None:
-    """The survey's hot path: most answers are the current dilemma's, neither the attention
-    check nor the last, so one statement both checks the turn and stores the answer (no load
-    first). None when it does not apply or stores nothing — a duplicate, an answer out of turn,
-    the last one, a withdrawn respondent, SQLite: ``record_answer`` then decides, with the
-    respondent loaded, exactly as for every answer before (its checks are the rules)."""
+                   scenario_id: str, option_id: str, time_ms: int) -> InTurn | None:
+    """The survey's hot path: most answers are the current dilemma's and not the last, so one
+    statement checks the turn and stores the answer (no load first); any other answer costs
+    the same single round trip, which brings the respondent back instead. Run on the driver's
+    own connection: SQLAlchemy's statement handling cost more CPU than the statement.
+
+    None where it does not apply — an unknown option, SQLite — and the caller loads the
+    respondent. ``record_answer`` decides whatever was not stored, exactly as for every answer
+    before (its checks are the rules)."""
     item = items.get(scenario_id)
     option = item.option(option_id) if item is not None else None
-    if conn.dialect.name != "postgresql" or option is None or item.attention_check:
+    if conn.dialect.name != "postgresql" or option is None:
         return None
-    row = conn.execute(_IN_TURN, {"respondent_key": respondent_id, "scenario_id": scenario_id,
+    passed = option_id == ATTENTION_CORRECT if item.attention_check else None
+    with conn.connection.driver_connection.cursor() as cursor:
+        cursor.execute(_IN_TURN, {"respondent_key": respondent_id, "scenario_id": scenario_id,
                                   "option_id": option_id, "outcome": option.outcome,
-                                  "time_ms": time_ms, "now": utcnow()}).first()
+                                  "time_ms": time_ms, "now": utcnow(),
+                                  "attention_passed": passed}, prepare=True)
+        row = cursor.fetchone()
     if row is None:
-        return None
-    order = row.item_order
-    answered = dict.fromkeys(order[:row.position + 1], "")  # which, not what: the next is known
-    respondent = RespondentState(respondent_id, row.locale, order, row.option_orders,
-                                 row.tier1_at, None, answered)
-    next_id = next((i for i in order[row.position + 1:] if i in items), None)
+        return InTurn(None, None)
+    position, respondent_id, locale, order, option_orders, tier1_at = row[:6]
+    if position is None:
+        return InTurn(None, _respondent(conn, row[1:], items))
+    answered = dict.fromkeys(order[:position + 1], "")  # which, not what: the next is known
+    respondent = RespondentState(respondent_id, locale, order, option_orders, tier1_at, None,
+                                 answered)
+    next_id = next((i for i in order[position + 1:] if i in items), None)
     if next_id is None:  # only retired dilemmas were left: loading settles the completion
         respondent = load_respondent(conn, respondent_id, items)
-    return Recorded(scenario_id, option_id, row.position, False, next_id), respondent
+    return InTurn(Recorded(scenario_id, option_id, position, False, next_id), respondent)
 
 
 def _complete(conn: Connection, respondent: RespondentState, items: Mapping[str, Item],

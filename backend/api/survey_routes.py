@@ -169,17 +169,18 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
     """Store an answer; sending the same answer again stores nothing new (200). The reply
     carries the next dilemma, saving the browser a round trip. An answer in turn is checked
     and stored in one statement (``survey.record_in_turn``); any other is decided with the
-    respondent loaded."""
+    respondent that statement loaded instead."""
     settings, items = hot_path_context(request)
     respondent_id = respondent_id_from_cookie(request, settings)
     with loop_connection(request) as connection:
         in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
                                         body.option_id, body.time_to_answer_ms)
-        if in_turn is not None:
-            recorded, respondent = in_turn
+        if in_turn is not None and in_turn.recorded is not None:
+            recorded, respondent = in_turn.recorded, in_turn.respondent
         else:
             respondent = require_respondent(
-                survey.load_respondent(connection, respondent_id, items))
+                in_turn.respondent if in_turn is not None
+                else survey.load_respondent(connection, respondent_id, items))
             recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
                                             body.option_id, body.time_to_answer_ms)
     if recorded.duplicate:

@@ -218,6 +218,14 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
         answer_current(client)
     body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
             "time_to_answer_ms": 700}
+    if not is_last and app.state.engine.dialect.name == "postgresql":
+        # one statement stores the attention check's answer and its result: nothing can
+        # fail between the two
+        assert client.post("/api/answers", json=body).status_code == 201
+        (respondent,) = rows(app, Respondent)
+        assert item["scenario_id"] in {a.scenario_id for a in rows(app, Answer)}
+        assert respondent.attention_passed is not None
+        return
     # a last answer fails at its last statement (the running totals), the attention check
     # (when it is not last) after its answer
     owner, name = (survey.rollups, "apply") if is_last else (survey, "_update")
@@ -506,23 +514,39 @@ def test_the_tier1_reply_carries_the_first_dilemma(client):
     assert reply.json()["next"] == client.get("/api/next").json()
 
 
-def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, database_url):
-    """The hot path: checking the turn and storing the answer is one round trip; the answers
-    that settle something (the attention check, the last) or break a rule load the respondent."""
+def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, database_url,
+                                                            monkeypatch):
+    """The hot path: checking the turn and storing the answer is one round trip, and so is a
+    duplicate (the statement that stores nothing brings the respondent back to decide it); the
+    last answer, which settles completion and the running totals, takes a transaction."""
     if not database_url.startswith("postgresql"):
         pytest.skip("SQLite has no INSERT inside WITH: every answer loads the respondent first")
+    import psycopg
+
     start(client)
     client.post("/api/tier1", json=TIER1)
-    item = first_dilemma(client)
     statements: list[str] = []
-    listener = lambda *args: statements.append(args[2])  # noqa: E731 (conn, cursor, statement…)
-    sa.event.listen(app.state.engine, "before_cursor_execute", listener)
-    try:
+    execute = psycopg.Cursor.execute
+
+    def counted(cursor, query, *args, **kwargs):
+        statements.append(str(query))
+        return execute(cursor, query, *args, **kwargs)
+
+    monkeypatch.setattr(psycopg.Cursor, "execute", counted)
+    data = client.get("/api/next").json()
+    while not data["done"]:
+        item = data["item"]
+        is_last = data["position"] == data["total"]
         body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
                 "time_to_answer_ms": 900}
-        assert client.post("/api/answers", json=body).status_code == 201
-        assert len(statements) == 1, statements
-        assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
-        assert len(statements) > 2, "a duplicate is decided with the respondent loaded"
-    finally:
-        sa.event.remove(app.state.engine, "before_cursor_execute", listener)
+        statements.clear()
+        reply = client.post("/api/answers", json=body)
+        assert reply.status_code == 201
+        if not is_last:
+            assert len(statements) == 1, statements
+            statements.clear()
+            assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
+            assert len(statements) == 1, statements
+        else:
+            assert len(statements) > 2, "completion and the running totals commit together"
+        data = reply.json()["next"]
