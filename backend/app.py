@@ -25,6 +25,7 @@ from backend.api import (
     vocabulary_routes,
 )
 from backend.api.pages import FRONTEND_DIR, policy_refusal
+from backend.async_statements import AsyncStatements, ConnectionLost
 from backend.db import LoopConnection, autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -101,6 +102,9 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.sessions = session_factory(engine)
     app.state.survey_engine = autocommit(engine)
     app.state.loop_connection = LoopConnection(app.state.survey_engine)
+    app.state.answer_statements = (
+        AsyncStatements(settings.resolved_database_url, settings.answer_connections)
+        if engine.dialect.name == "postgresql" else None)
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
 
@@ -128,6 +132,12 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
                                 status_code=503, headers={"Retry-After": "1"})
         log.exception("database error")
         return JSONResponse({"detail": "internal error"}, status_code=500)
+
+    @app.exception_handler(ConnectionLost)
+    async def _connection_lost(_: Request, exc: ConnectionLost) -> JSONResponse:
+        log.warning("database connection lost; request refused for retry")
+        return JSONResponse({"detail": "database: connection lost, please retry"},
+                            status_code=503, headers={"Retry-After": "1"})
 
     @app.exception_handler(Exception)
     async def _unexpected(_: Request, exc: Exception) -> JSONResponse:

@@ -74,6 +74,10 @@ class Settings(BaseSettings):
         description="The ethics committee's approval reference, shown on the consent page; "
                     "unset: a general line instead")
     max_body_bytes: int = Field(default=16_384, ge=1_024)
+    answer_connections: int = Field(
+        default=8, ge=1, le=64,
+        description="PostgreSQL connections each worker keeps for answers on the event loop "
+                    "(backend.async_statements): answers in flight at once, per worker")
     cookie_max_age_days: int = Field(default=90, ge=1)
     researcher_idle_minutes: int = Field(
         default=60, ge=1, le=720,

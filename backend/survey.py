@@ -296,7 +296,7 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
 
-_IN_TURN = """
+IN_TURN = """
 WITH r AS (
     SELECT id, locale, item_order FROM respondents
     WHERE id = %(respondent_key)s AND tier1_at IS NOT NULL AND completed_at IS NULL
@@ -336,34 +336,37 @@ statement's snapshot: from before it), so the rules can decide without another q
 
 @dataclass(frozen=True)
 class InTurn:
-    """What ``record_in_turn`` did: stored the answer (``recorded``), or stored nothing and
+    """What ``IN_TURN`` did: stored the answer (``recorded``), or stored nothing and
     loaded the respondent (None if there is none) for ``record_answer`` to decide."""
 
     recorded: Recorded | None
     respondent: RespondentState | None
 
 
-def record_in_turn(conn: Connection, respondent_id: str, items: Mapping[str, Item],
-                   scenario_id: str, option_id: str, time_ms: int) -> InTurn | None:
-    """The survey's hot path: most answers are the current dilemma's and not the last, so one
-    statement checks the turn and stores the answer (no load first); any other answer costs
-    the same single round trip, which brings the respondent back instead. Run on the driver's
-    own connection: SQLAlchemy's statement handling cost more CPU than the statement.
-
-    None where it does not apply — an unknown option, SQLite — and the caller loads the
-    respondent. ``record_answer`` decides whatever was not stored, exactly as for every answer
-    before (its checks are the rules)."""
+def in_turn_params(respondent_id: str, items: Mapping[str, Item], scenario_id: str,
+                   option_id: str, time_ms: int) -> dict | None:
+    """``IN_TURN``'s parameters for this answer; None for an option of no item of the study
+    (``record_answer`` refuses it, naming the field)."""
     item = items.get(scenario_id)
     option = item.option(option_id) if item is not None else None
-    if conn.dialect.name != "postgresql" or option is None:
+    if option is None:
         return None
-    passed = option_id == ATTENTION_CORRECT if item.attention_check else None
-    with conn.connection.driver_connection.cursor() as cursor:
-        cursor.execute(_IN_TURN, {"respondent_key": respondent_id, "scenario_id": scenario_id,
-                                  "option_id": option_id, "outcome": option.outcome,
-                                  "time_ms": time_ms, "now": utcnow(),
-                                  "attention_passed": passed}, prepare=True)
-        row = cursor.fetchone()
+    return {"respondent_key": respondent_id, "scenario_id": scenario_id,
+            "option_id": option_id, "outcome": option.outcome, "time_ms": time_ms,
+            "now": utcnow(),
+            "attention_passed": option_id == ATTENTION_CORRECT if item.attention_check else None}
+
+
+def in_turn_outcome(conn: Connection, row: tuple | None, items: Mapping[str, Item],
+                    scenario_id: str, option_id: str) -> InTurn:
+    """What ``IN_TURN``'s row says: the answer stored, or the respondent to decide it with.
+
+    The survey's hot path: most answers are the current dilemma's and not the last, so one
+    statement checks the turn and stores the answer (no load first); any other answer costs
+    the same single round trip, which brings the respondent back instead, and
+    ``record_answer`` decides it exactly as for every answer before (its checks are the
+    rules). The statement is awaited on psycopg's own connection (backend.async_statements);
+    ``conn`` serves the rare follow-up (a respondent whose remaining dilemmas were retired)."""
     if row is None:
         return InTurn(None, None)
     position, respondent_id, locale, order, option_orders, tier1_at = row[:6]

@@ -14,18 +14,21 @@ Two kinds of database access, by how long it may take:
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator, Iterator
+from collections.abc import AsyncIterator, Callable, Iterator
 from contextlib import AbstractContextManager
-from typing import Annotated
+from typing import Annotated, TypeVar
 
 from fastapi import Depends, HTTPException, Request
 from sqlalchemy import Connection
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from backend.cookies import RESPONDENT_COOKIE, respondent_from_token
 from backend.settings import Settings
 from backend.study_catalog import study
 from backend.survey import Item, RespondentState, load_respondent
+
+T = TypeVar("T")
 
 
 def get_session(request: Request) -> Iterator[Session]:
@@ -45,6 +48,20 @@ def loop_connection(request: Request) -> AbstractContextManager[Connection]:
     """The worker's own autocommit connection (``backend.db.LoopConnection``), for a ``with``
     block in an ``async def`` route that does not await inside it."""
     return request.app.state.loop_connection.use()
+
+
+async def off_loop(request: Request, work: Callable[[Connection], T]) -> T:
+    """Run ``work`` with a pooled autocommit connection in the thread pool: the survey's
+    writes that commit outside the one awaited statement (a session started, tier 1, the last
+    answer) wait for the disk's flush there, and the event loop keeps serving answers
+    meanwhile."""
+    engine = request.app.state.survey_engine
+
+    def run() -> T:
+        with engine.connect() as connection:
+            return work(connection)
+
+    return await run_in_threadpool(run)
 
 
 def hot_path_context(request: Request) -> tuple[Settings, dict[str, Item]]:

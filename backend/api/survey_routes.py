@@ -13,6 +13,7 @@ from pathlib import Path
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import Connection
 from starlette.concurrency import run_in_threadpool
 
 from backend import survey
@@ -26,6 +27,7 @@ from backend.api.deps import (
     cookie_respondent,
     hot_path_context,
     loop_connection,
+    off_loop,
     require_respondent,
     respondent_id_from_cookie,
 )
@@ -87,23 +89,28 @@ async def start_session(body: SessionStart, request: Request, response: Response
                         ) -> SessionOut:
     """Consent and start, or resume the session this browser already has."""
     settings, items = hot_path_context(request)
-    with loop_connection(request) as connection:
+    address = request.client.host if request.client else "unknown"
+
+    def begin(connection: Connection) -> tuple[RespondentState, bool]:
         existing = cookie_respondent(request, connection, settings, items)
         if existing is not None:
             if existing.completed_at is not None:
                 raise survey.SurveyError(409, "session: this browser has already completed "
                                               "the survey")
-            response.status_code = status.HTTP_200_OK
-            return _session_out(existing)
-        address = request.client.host if request.client else "unknown"
+            return existing, False
         if not SESSION_STARTS.allow(connection, address, settings.secret_key,
                                     settings.session_starts_per_minute):
             raise survey.SurveyError(429, "session: too many new sessions from this address; "
                                           "try again in a minute")
         panel_id = body.participant_id if settings.keep_panel_ids else None
-        respondent = survey.start(connection, items, body.locale, panel_id,
-                                  from_panel=body.participant_id is not None,
-                                  dilemmas=settings.dilemmas_per_respondent)
+        return survey.start(connection, items, body.locale, panel_id,
+                            from_panel=body.participant_id is not None,
+                            dilemmas=settings.dilemmas_per_respondent), True
+
+    respondent, started = await off_loop(request, begin)
+    if not started:
+        response.status_code = status.HTTP_200_OK
+        return _session_out(respondent)
     _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
     return _session_out(respondent)
 
@@ -124,9 +131,13 @@ async def set_locale(body: LocaleIn, connection: SurveyConnectionDep,
 async def submit_tier1(body: Tier1, request: Request) -> Tier1Out:
     """Store the questions about the respondent; the reply carries the first dilemma."""
     settings, items = hot_path_context(request)
-    with loop_connection(request) as connection:
+
+    def store(connection: Connection) -> RespondentState:
         respondent = require_respondent(cookie_respondent(request, connection, settings, items))
         survey.set_tier1(connection, respondent, body.model_dump())
+        return respondent
+
+    respondent = await off_loop(request, store)
     return Tier1Out(**_session_out(respondent).model_dump(),
                     next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
 
@@ -167,22 +178,30 @@ def _next_out(respondent: RespondentState, items: dict, item_id: str | None,
                                              "every answer is locked)"}})
 async def submit_answer(body: AnswerIn, request: Request, response: Response) -> AnswerOut:
     """Store an answer; sending the same answer again stores nothing new (200). The reply
-    carries the next dilemma, saving the browser a round trip. An answer in turn is checked
-    and stored in one statement (``survey.record_in_turn``); any other is decided with the
-    respondent that statement loaded instead."""
+    carries the next dilemma, saving the browser a round trip. On PostgreSQL an answer is one
+    awaited statement (``survey.IN_TURN``): stored if in turn, else the respondent comes back
+    and the rules decide it."""
     settings, items = hot_path_context(request)
     respondent_id = respondent_id_from_cookie(request, settings)
-    with loop_connection(request) as connection:
-        in_turn = survey.record_in_turn(connection, respondent_id, items, body.scenario_id,
-                                        body.option_id, body.time_to_answer_ms)
-        if in_turn is not None and in_turn.recorded is not None:
-            recorded, respondent = in_turn.recorded, in_turn.respondent
-        else:
+    statements = request.app.state.answer_statements
+    params = None if statements is None else survey.in_turn_params(
+        respondent_id, items, body.scenario_id, body.option_id, body.time_to_answer_ms)
+    row = await statements.fetchone(survey.IN_TURN, params) if params is not None else None
+    if row is not None and row[0] is not None:  # stored
+        with loop_connection(request) as connection:
+            in_turn = survey.in_turn_outcome(connection, row, items, body.scenario_id,
+                                             body.option_id)
+        recorded, respondent = in_turn.recorded, in_turn.respondent
+    else:
+        def decide(connection: Connection) -> tuple[survey.Recorded, RespondentState]:
             respondent = require_respondent(
-                in_turn.respondent if in_turn is not None
+                survey.in_turn_outcome(connection, row, items, body.scenario_id,
+                                       body.option_id).respondent if params is not None
                 else survey.load_respondent(connection, respondent_id, items))
-            recorded = survey.record_answer(connection, respondent, items, body.scenario_id,
-                                            body.option_id, body.time_to_answer_ms)
+            return survey.record_answer(connection, respondent, items, body.scenario_id,
+                                        body.option_id, body.time_to_answer_ms), respondent
+
+        recorded, respondent = await off_loop(request, decide)
     if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
     replays: list[PolicyReplay] = []

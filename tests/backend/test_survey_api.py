@@ -532,7 +532,14 @@ def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, databa
         statements.append(str(query))
         return execute(cursor, query, *args, **kwargs)
 
+    execute_async = psycopg.AsyncCursor.execute
+
+    async def counted_async(cursor, query, *args, **kwargs):
+        statements.append(str(query))
+        return await execute_async(cursor, query, *args, **kwargs)
+
     monkeypatch.setattr(psycopg.Cursor, "execute", counted)
+    monkeypatch.setattr(psycopg.AsyncCursor, "execute", counted_async)
     data = client.get("/api/next").json()
     while not data["done"]:
         item = data["item"]
