@@ -334,6 +334,28 @@ statement. When nothing was stored the row carries the respondent as ``_LOAD`` r
 statement's snapshot: from before it), so the rules can decide without another query."""
 
 
+_LOADED_COLUMNS = ("id, locale, item_order, option_orders, tier1_at, completed_at, "
+                   "attention_passed, " + ", ".join(rollups.GROUP_COLUMNS))
+_ANSWERS_OF = ("(SELECT string_agg(scenario_id || '" + PAIR_SEPARATOR + "' || option_id, '"
+               + LIST_SEPARATOR + "') FROM answers WHERE respondent_id = %(respondent_key)s)")
+TIER1 = ("UPDATE respondents SET "
+         + ", ".join(f"{c} = %({c})s" for c in rollups.GROUP_COLUMNS)
+         + ", tier1_at = %(now)s WHERE id = %(respondent_key)s AND completed_at IS NULL "
+         + "RETURNING " + _LOADED_COLUMNS + ", " + _ANSWERS_OF + " AS answers")
+"""Tier 1 stored and the respondent returned, in one round trip (PostgreSQL); no row for a
+respondent who does not exist or has finished (``set_tier1`` then says which)."""
+
+
+def tier1_params(respondent_id: str, values: Mapping[str, object]) -> dict:
+    return {"respondent_key": respondent_id, "now": utcnow(),
+            **{c: values.get(c) for c in rollups.GROUP_COLUMNS}}
+
+
+def tier1_outcome(conn: Connection, row: tuple, items: Mapping[str, Item]) -> RespondentState:
+    """The respondent ``TIER1`` returned (``conn`` for the rare follow-up: retired items)."""
+    return _respondent(conn, row, items)
+
+
 @dataclass(frozen=True)
 class InTurn:
     """What ``IN_TURN`` did: stored the answer (``recorded``), or stored nothing and

@@ -137,7 +137,15 @@ async def submit_tier1(body: Tier1, request: Request) -> Tier1Out:
         survey.set_tier1(connection, respondent, body.model_dump())
         return respondent
 
-    respondent = await off_loop(request, store)
+    statements = request.app.state.answer_statements
+    row = None if statements is None else await statements.fetchone(
+        survey.TIER1, survey.tier1_params(respondent_id_from_cookie(request, settings),
+                                          body.model_dump()))
+    if row is not None:
+        with loop_connection(request) as connection:
+            respondent = survey.tier1_outcome(connection, row, items)
+    else:  # SQLite, or a refusal to explain
+        respondent = await off_loop(request, store)
     return Tier1Out(**_session_out(respondent).model_dump(),
                     next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
 

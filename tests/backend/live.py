@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,13 +45,17 @@ class LiveServer:
     def start(self, timeout: float = 60.0) -> LiveServer:
         command = self.command or [BACKEND, "serve", "--port", str(self.port), "--workers",
                                    str(self.workers)]
+        # a file, not a pipe: a server that logs more than a pipe holds (a warning per
+        # refused connection under overload) would block on a full pipe nobody reads
+        self.log = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the server)
         self.process = subprocess.Popen(
-            command, env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            command, env=self.env, stdout=subprocess.DEVNULL, stderr=self.log,
             start_new_session=True)
         deadline = time.time() + timeout
         while time.time() < deadline:
             if self.process.poll() is not None:
-                raise RuntimeError(f"server exited: {self.process.stderr.read().decode()[-2000:]}")
+                self.log.seek(0)
+                raise RuntimeError(f"server exited: {self.log.read().decode()[-2000:]}")
             try:
                 if httpx.get(self.url + "/healthz", timeout=1).status_code == 200:
                     return self
