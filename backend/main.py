@@ -6,6 +6,7 @@ orphan keeps serving and holding the port, so a restart can bind it again.
 """
 
 import ctypes
+import gc
 import multiprocessing
 import os
 import signal
@@ -33,5 +34,11 @@ def die_with_master() -> None:
 
 
 def app_factory() -> FastAPI:
+    """A worker's app. Everything built here lives as long as the worker, so it is exempt
+    from the cyclic garbage collector (``gc.freeze``): its full passes over the ~200,000
+    objects of the app and its libraries stalled every request in flight, the tail of the
+    open-loop bench (p99 at 500 answers/s: 762 ms before, 24 ms after)."""
     die_with_master()
-    return create_app(migrate=True)
+    app = create_app(migrate=True)
+    gc.freeze()
+    return app

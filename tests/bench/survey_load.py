@@ -92,6 +92,8 @@ class Connection:
             elif name == "set-cookie" and value.strip().startswith(self.cookie_name + "="):
                 self.cookie = value.strip().split(";")[0]
         data = await self.reader.readexactly(length) if length else b""
+        if status == 503 and not data.startswith(b"{"):  # uvicorn's plain-text refusal
+            raise ConnectionRefusedError("the server is at its concurrency limit")
         return status, json.loads(data) if data else {}
 
     def close(self) -> None:
@@ -107,10 +109,12 @@ class Observed:
     elapsed: float = 0.0
     refused: int = 0
     """Arrivals whose connection the server reset or refused (beyond its capacity)."""
+    measured: int | None = None
+    """Answers acknowledged while measuring, where ``acked`` also holds a warm-up's."""
 
     @property
     def rate(self) -> float:
-        return len(self.acked) / self.elapsed
+        return (len(self.acked) if self.measured is None else self.measured) / self.elapsed
 
 
 def percentile_ms(values: list[float], fraction: float) -> float:
@@ -203,9 +207,13 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
 
 # -- open loop ---------------------------------------------------------------------------------
 
-async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) -> Observed:
+async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
+                           warmup_s: float = 0.0) -> Observed:
     """Poisson arrivals of answers at ``rate``/s; each goes to a waiting respondent, else to a
-    new one (whose consent is its first request)."""
+    new one (whose consent is its first request). The first ``warmup_s`` seconds run the same
+    load unmeasured: a fresh server opens its connections and prepares its statements then,
+    once, which is not the steady state the figures describe."""
+    warm = Observed()
     seen = Observed()
     rng = random.Random(seed)
     waiting: list[Respondent] = []
@@ -213,12 +221,13 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) ->
     every: list[Respondent] = []
 
     async def arrival(due: float) -> None:
+        counted = seen if due >= measured_from else warm
         try:
-            await served(due)
+            await served(due, counted)
         except (ConnectionError, asyncio.IncompleteReadError, OSError):
-            seen.refused += 1
+            counted.refused += 1
 
-    async def served(due: float) -> None:
+    async def served(due: float, seen: Observed) -> None:
         if waiting:
             respondent = waiting.pop()
         else:
@@ -234,8 +243,9 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) ->
             waiting.append(respondent)
 
     started = time.perf_counter()
+    measured_from = started + warmup_s
     due = started
-    while due < started + seconds:
+    while due < measured_from + seconds:
         due += rng.expovariate(rate)
         delay = due - time.perf_counter()
         if delay > 0:
@@ -244,7 +254,9 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int) ->
         tasks.add(task)
         task.add_done_callback(tasks.discard)
     await asyncio.gather(*tasks)
-    seen.elapsed = time.perf_counter() - started
+    seen.elapsed = time.perf_counter() - measured_from
+    seen.measured = len(seen.acked)
+    seen.acked += warm.acked  # every answer acknowledged must be stored, warm-up's too
     for respondent in every:
         respondent.client.close()
     return seen
@@ -334,7 +346,8 @@ def open_loop(kind: str, args) -> list[str]:
     for rate in (float(r) for r in args.rates.split(",")):
         with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
             with survey_server(url, Path(tmp)) as server:
-                seen = asyncio.run(survey_open_loop(server.port, rate, args.seconds, seed=1))
+                seen = asyncio.run(survey_open_loop(server.port, rate, args.seconds, seed=1,
+                                                    warmup_s=args.warmup))
             lost, duplicated = lost_and_duplicated(url, "answers", seen)
         p99 = percentile_ms(seen.answer_latencies, 0.99)
         first = percentile_ms(seen.start_latencies, 0.99)
@@ -446,6 +459,8 @@ def main() -> None:
     parser.add_argument("--rates", default="100,200,500,1000")
     parser.add_argument("--preload", type=int, default=111_112,
                         help="dashboard mode: finished respondents stored first (x 9 answers)")
+    parser.add_argument("--warmup", type=float, default=2.0,
+                        help="seconds of open-loop load before each rate's measurement")
     parser.add_argument("--poll-s", type=float, default=10.0)
     parser.add_argument("--databases", default="postgresql",
                         help="comma-separated: postgresql, sqlite")
