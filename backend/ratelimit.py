@@ -53,14 +53,25 @@ class SlidingWindowLimit:
     def allow(self, conn: Connection, key: str, secret: str, limit: int) -> bool:
         """Record an event for ``key`` unless it already has ``limit`` in the window; True when
         recorded (the caller may go on)."""
-        now = utcnow()
-        if time.monotonic() - self.last_prune > self.window.total_seconds():
-            conn.execute(self._prune, {"before": now - KEPT_WINDOWS * self.window})
-            self.last_prune = time.monotonic()
-        recorded = conn.execute(self._record_unless_over, {
-            "digest": self.digest(key, secret), "now": now, "since": now - self.window,
-            "limit": limit})
+        self.prune_if_due(conn)
+        recorded = conn.execute(self._record_unless_over, self.window_params(key, secret, limit))
         return recorded.rowcount == 1
+
+    def window_params(self, key: str, secret: str, limit: int) -> dict[str, object]:
+        """The parameters of one check: the key's digest, now, the window's start, the limit
+        (also for a statement that records the event with more, ``survey.START``)."""
+        now = utcnow()
+        return {"digest": self.digest(key, secret), "now": now, "since": now - self.window,
+                "limit": limit}
+
+    def prune_due(self) -> bool:
+        return time.monotonic() - self.last_prune > self.window.total_seconds()
+
+    def prune_if_due(self, conn: Connection) -> None:
+        """Delete the events older than ``KEPT_WINDOWS`` windows, at most once a window."""
+        if self.prune_due():
+            conn.execute(self._prune, {"before": utcnow() - KEPT_WINDOWS * self.window})
+            self.last_prune = time.monotonic()
 
     def forget(self, conn: Connection, key: str, secret: str) -> None:
         """Drop every event of ``key`` (a login that succeeded clears its failures)."""

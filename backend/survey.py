@@ -8,14 +8,17 @@ towards their completion.
 
 Every survey request runs this module on an autocommit connection with Core statements: the
 respondent and their answers come back in one query, and nearly every write is a single
-statement, committed when it returns. That keeps a request to two round trips and no ORM
-bookkeeping (the survey's hot path; see tests/bench/survey_load.py). The two answers that also
-settle something about the respondent (the attention check's result, the last answer's
-completion time) commit with it in one transaction.
+statement, committed when it returns. On PostgreSQL an answer and tier 1 are one round trip
+each, awaited by the routes (``IN_TURN``, ``TIER1``: raw SQL for psycopg, whose parameters and
+rows are plain); no ORM bookkeeping anywhere (the survey's hot path; see
+tests/bench/survey_load.py). The answer that settles completion commits it and the running
+totals with it in one transaction; so does the attention check's where the statement cannot
+set it (SQLite, or when it is the last).
 """
 
 from __future__ import annotations
 
+import json
 import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -199,24 +202,62 @@ def drawn_items(items: Mapping[str, Item], dilemmas: int = 0) -> list[str]:
     return order
 
 
-def start(conn: Connection, items: dict[str, Item], locale: str,
-          participant_id: str | None, from_panel: bool = False,
-          dilemmas: int = 0) -> RespondentState:
-    """A new respondent with their items (``drawn_items``) and each item's option order drawn
-    and stored."""
+def drawn_respondent(items: Mapping[str, Item], locale: str, dilemmas: int = 0
+                     ) -> RespondentState:
+    """A new respondent (not stored yet) with their items (``drawn_items``) and each item's
+    option order drawn."""
     order = drawn_items(items, dilemmas)
     option_orders = {}
     for item_id in order:
         ids = [o.id for o in items[item_id].options]
         _random.shuffle(ids)
         option_orders[item_id] = ids
-    respondent = RespondentState(secrets.token_hex(16), locale, order, option_orders)
+    return RespondentState(secrets.token_hex(16), locale, order, option_orders)
+
+
+def start(conn: Connection, items: dict[str, Item], locale: str,
+          participant_id: str | None, from_panel: bool = False,
+          dilemmas: int = 0) -> RespondentState:
+    """A new respondent (``drawn_respondent``), stored."""
+    respondent = drawn_respondent(items, locale, dilemmas)
     now = utcnow()
     conn.execute(_INSERT_RESPONDENT, {
         "id": respondent.id, "created_at": now, "consent_at": now, "locale": locale,
-        "participant_id": participant_id, "from_panel": from_panel, "item_order": order,
-        "option_orders": option_orders})
+        "participant_id": participant_id, "from_panel": from_panel,
+        "item_order": respondent.item_order, "option_orders": respondent.option_orders})
     return respondent
+
+
+START = """
+WITH recent AS (
+    SELECT count(*) AS n FROM (
+        SELECT 1 FROM session_starts
+        WHERE address_hash = CAST(%(digest)s AS text) AND at >= %(since)s LIMIT %(limit)s) AS w
+), allowed AS (
+    INSERT INTO session_starts (address_hash, at)
+    SELECT CAST(%(digest)s AS text), %(now)s FROM recent WHERE recent.n < %(limit)s
+    RETURNING 1
+)
+INSERT INTO respondents (id, created_at, consent_at, locale, participant_id, from_panel,
+                         item_order, option_orders)
+SELECT %(id)s, %(now)s, %(now)s, %(locale)s, %(participant_id)s, %(from_panel)s,
+       CAST(%(item_order)s AS json), CAST(%(option_orders)s AS json)
+FROM allowed
+RETURNING id
+"""
+"""A new session in one round trip (PostgreSQL): the address's start recorded and the
+respondent stored only while the address is under its limit (``backend.ratelimit``'s sliding
+window, the same rule as ``SlidingWindowLimit.allow``); no row when it is over."""
+
+
+def start_params(respondent: RespondentState, participant_id: str | None, from_panel: bool,
+                 window: Mapping[str, object]) -> dict:
+    """``START``'s parameters: the drawn respondent and the limit's ``window`` parameters
+    (``SlidingWindowLimit.window_params``)."""
+    return {**window, "id": respondent.id, "locale": respondent.locale,
+            "participant_id": participant_id, "from_panel": from_panel,
+            "item_order": json.dumps(respondent.item_order),
+            "option_orders": json.dumps(respondent.option_orders)}
 
 
 def finished(respondent: RespondentState) -> bool:

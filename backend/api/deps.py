@@ -1,11 +1,15 @@
 """Dependencies shared by the routes: database access, settings, the current respondent.
 
-Two kinds of database access, by how long it may take:
+Three kinds of database access, by how long a request may wait on it:
 
-- the survey's hot path (``SurveyConnectionDep``, the respondent) is ``async def`` although its
-  calls are synchronous: each takes well under a millisecond, and running them on the event loop
-  saves the thread-pool hand-off FastAPI makes for every sync function, which cost more than the
-  queries (measured with tests/bench/survey_load.py);
+- the survey's busiest routes (session, tier 1, next, answers) take no dependencies (resolving
+  them cost more than their statements): they read the settings and items directly
+  (``hot_path_context``), await their one statement on psycopg's asyncio connections
+  (backend.async_statements), read on the worker's kept-open connection (``loop_connection``)
+  and send whatever commits outside that statement to the thread pool (``off_loop``), so the
+  event loop never waits for the disk;
+- the survey's other routes (``SurveyConnectionDep``, the respondent) are ``async def`` with a
+  pooled autocommit connection: each statement takes well under a millisecond;
 - everything else (``SessionDep``: the dashboard, exports, logins, replays, results) may take
   hundreds of milliseconds on a large study, so the ORM session is a plain generator and its
   routes plain ``def``: FastAPI runs them in its thread pool, and the event loop keeps serving

@@ -31,9 +31,11 @@ from backend.api.deps import (
     require_respondent,
     respondent_id_from_cookie,
 )
+from backend.async_statements import AsyncStatements
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
+    respondent_from_token,
     respondent_token,
     resume_token,
     rotate_resume_link,
@@ -75,6 +77,25 @@ def _session_out(respondent: RespondentState) -> SessionOut:
                       answered=len(respondent.answers), total=len(respondent.item_order))
 
 
+TOO_MANY_STARTS = "session: too many new sessions from this address; try again in a minute"
+
+
+async def _new_session(request: Request, statements: AsyncStatements, body: SessionStart,
+                       settings: Settings, items: dict, address: str) -> RespondentState:
+    """A new respondent in one awaited statement (``survey.START``: the address's limit checked
+    and the respondent stored together)."""
+    if SESSION_STARTS.prune_due():
+        await off_loop(request, SESSION_STARTS.prune_if_due)
+    respondent = survey.drawn_respondent(items, body.locale, settings.dilemmas_per_respondent)
+    panel_id = body.participant_id if settings.keep_panel_ids else None
+    window = SESSION_STARTS.window_params(address, settings.secret_key,
+                                          settings.session_starts_per_minute)
+    if await statements.fetchone(survey.START, survey.start_params(
+            respondent, panel_id, body.participant_id is not None, window)) is None:
+        raise survey.SurveyError(429, TOO_MANY_STARTS)
+    return respondent
+
+
 @router.post("/session", response_model=SessionOut, status_code=status.HTTP_201_CREATED,
              responses={200: {"model": SessionOut, "description": "this browser's session, "
                                                                   "resumed"},
@@ -100,14 +121,19 @@ async def start_session(body: SessionStart, request: Request, response: Response
             return existing, False
         if not SESSION_STARTS.allow(connection, address, settings.secret_key,
                                     settings.session_starts_per_minute):
-            raise survey.SurveyError(429, "session: too many new sessions from this address; "
-                                          "try again in a minute")
+            raise survey.SurveyError(429, TOO_MANY_STARTS)
         panel_id = body.participant_id if settings.keep_panel_ids else None
         return survey.start(connection, items, body.locale, panel_id,
                             from_panel=body.participant_id is not None,
                             dilemmas=settings.dilemmas_per_respondent), True
 
-    respondent, started = await off_loop(request, begin)
+    statements = request.app.state.answer_statements
+    if statements is None or respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                                   settings.secret_key) is not None:
+        respondent, started = await off_loop(request, begin)  # SQLite, or maybe a resumption
+    else:  # a new browser
+        respondent, started = await _new_session(request, statements, body, settings, items,
+                                                 address), True
     if not started:
         response.status_code = status.HTTP_200_OK
         return _session_out(respondent)
