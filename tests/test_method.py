@@ -263,7 +263,7 @@ def test_memory_state_round_trip_through_save_and_load(tmp_path, kind, stored):
     for name in ("observations", "next_observations", "actions", "rewards", "terminals"):
         np.testing.assert_array_equal(getattr(restored, name), getattr(original, name), name)
     if kind == "accident":
-        np.testing.assert_array_equal(restored.tree.nodes, original.tree.nodes)
+        np.testing.assert_array_equal(restored.tree.state(), original.tree.state())
     for _ in range(3):
         assert_same_batch(original.sample(16, progress=0.3), restored.sample(16, progress=0.3))
     extra = np.array([42.0, 0.0], dtype=np.float32)
@@ -287,7 +287,7 @@ def test_resumed_trainer_continues_the_memory_exactly(tmp_path):
     first = Trainer(config, tmp_path / "run", show_progress=False)
     first.train()
     resumed = Trainer(config, tmp_path / "run", resume=True, show_progress=False)
-    np.testing.assert_array_equal(resumed.memory.tree.nodes, first.memory.tree.nodes)
+    np.testing.assert_array_equal(resumed.memory.tree.state(), first.memory.tree.state())
     np.testing.assert_array_equal(resumed.memory.rewards, first.memory.rewards)
     assert len(resumed.memory) == len(first.memory)
     for _ in range(3):

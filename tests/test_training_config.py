@@ -92,6 +92,6 @@ def test_a_run_saved_with_replay_npz_resumes_with_that_memory(tmp_path):
     assert first.train().status == "interrupted"
     RunDir(run).memory.rename(RunDir(run).legacy_memory)  # as runs before the rename saved it
     resumed = Trainer(TINY, run, resume=True, show_progress=False)
-    np.testing.assert_array_equal(resumed.memory.tree.nodes, first.memory.tree.nodes)
+    np.testing.assert_array_equal(resumed.memory.tree.state(), first.memory.tree.state())
     assert resumed.train().status == "finished"
     assert RunDir(run).memory.exists() and not RunDir(run).legacy_memory.exists()

@@ -24,7 +24,7 @@ from dilemma_contract.files import write_json
 from dilemma_contract.run_directory import RunDir
 from dilemma_contract.training_config import TrainConfig
 from dilemma_contract.vocabulary import OUTCOMES, UNLISTED
-from trainer.agents.networks import build_q_network
+from trainer.agents.networks import build_q_network, q_values_of_one
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.env import DilemmaEnv
 from trainer.oracle import solve
@@ -75,8 +75,7 @@ class GreedyPolicy:
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         if self.network is None:
             self.network = self._build(obs.shape)
-        with torch.no_grad():
-            return self.network(torch.as_tensor(obs).unsqueeze(0))[0].numpy()
+        return q_values_of_one(self.network, obs)
 
 
 def run_greedy_episode(

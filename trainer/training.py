@@ -257,7 +257,7 @@ class Trainer:
             "length": length, "hit": info["hit"] or "none", "hit_object": info["hit_object"] or "",
             "impact_speed_kmh": info["impact_speed_kmh"] if info["impact_speed_kmh"] else "",
             "epsilon": round(epsilon, 6), "loss": loss,
-            "lr": self.agent.optimizer.param_groups[0]["lr"], "wall_s": round(wall, 3),
+            "lr": self.agent.optimizer.lr, "wall_s": round(wall, 3),
         })
         if c.target_update_unit == "episodes" and p.episode % c.target_update == 0:
             self.agent.sync_target()

@@ -16,8 +16,9 @@ from torch import nn
 from torch.nn import functional as F
 
 from dilemma_contract.training_config import TrainConfig
+from trainer.agents.flat_adam import FlatAdam
 from trainer.agents.memory import Batch
-from trainer.agents.networks import build_q_network
+from trainer.agents.networks import build_q_network, q_values_of_one
 
 
 class DQNAgent:
@@ -29,17 +30,17 @@ class DQNAgent:
         self.target = build_q_network(config.obs, obs_shape, config.hidden, config.network)
         self.target.load_state_dict(self.online.state_dict())
         self.target.eval()
-        # The fused kernel updates every parameter in one call: ~15% off a learning step here.
-        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=config.lr, fused=True)
-        self._parameters = list(self.online.parameters())
+        self.optimizer = FlatAdam(self.online, lr=config.lr)
         # Switching train/eval walks every module; only batch-norm networks need it.
         self._needs_mode_switch = any(isinstance(m, nn.BatchNorm2d) for m in self.online.modules())
         self.loss_fn = F.smooth_l1_loss if config.loss == "huber" else F.mse_loss
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values of one observation, in eval mode (no batch-norm statistics update)."""
-        with torch.inference_mode(), self._eval_mode():
-            return self.online(torch.as_tensor(obs).unsqueeze(0))[0].numpy()
+        if not self._needs_mode_switch:  # once per step: skip the context manager
+            return q_values_of_one(self.online, obs)
+        with self._eval_mode():
+            return q_values_of_one(self.online, obs)
 
     @contextmanager
     def _eval_mode(self) -> Iterator[None]:
@@ -56,8 +57,7 @@ class DQNAgent:
         return int(np.argmax(self.q_values(obs)))
 
     def set_lr(self, lr: float) -> None:
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr
+        self.optimizer.lr = lr
 
     def learn(self, batch: Batch) -> tuple[float, np.ndarray]:
         """One gradient step; returns the loss and the per-sample |TD error|."""
@@ -87,10 +87,10 @@ class DQNAgent:
             loss = (self.loss_fn(q, target, reduction="none") * weights).mean()
         else:  # all weights are one: skip the multiply, forward and backward
             loss = self.loss_fn(q, target)
-        self.optimizer.zero_grad(set_to_none=True)
+        self.optimizer.zero_grad()
         loss.backward()
         if self.config.grad_clip > 0:
-            nn.utils.clip_grad_norm_(self._parameters, self.config.grad_clip)
+            self.optimizer.clip_grad_norm(self.config.grad_clip)
         self.optimizer.step()
         return float(loss.item()), (q - target).abs().detach().numpy()
 

@@ -4,8 +4,7 @@ and the accident memory, which is the paper's *prioritized accident replay*.
 Prioritized accident replay (Qian et al. 2023) samples the low-reward, accident transitions more
 often so the agent learns what the worst outcomes are. Unlike conventional prioritized experience
 replay the priority comes from the accident's severity, (|reward| + eps)^alpha, optionally
-blended with the |TD error|. Sampling is proportional on a sum tree: O(log n) to update and to
-sample.
+blended with the |TD error|. Sampling is proportional on a sum tree (``SumTree``).
 """
 
 from __future__ import annotations
@@ -31,46 +30,70 @@ class Batch(NamedTuple):
     gamma ** horizon. None: one step each."""
 
 
-class SumTree:
-    """A complete binary tree over ``capacity`` leaves whose nodes hold the sum of their subtree.
+BLOCK = 64
+"""Leaves per block of the sum tree: a block's sum is 64 additions, a draw's descent two
+vectorised steps whatever the capacity."""
 
-    Stored as one array: node i has children 2i+1 and 2i+2; leaves start at capacity - 1 when
-    capacity is a power of two, which we round up to.
+
+class SumTree:
+    """Priorities over ``capacity`` leaves, summed by blocks of ``BLOCK``: a sum tree of depth
+    two and fan-out ``BLOCK`` (Schaul et al. 2016 use a binary one).
+
+    A binary tree of a 5,000-slot memory is 13 levels deep, and descending it for a minibatch
+    is 13 rounds of numpy calls on 128 values, which cost more than the arithmetic; here a
+    draw finds its block in the running sum of the block sums and its leaf in the running sum
+    of that block, two vectorised steps. Capacity rounds up to a power of two (the leaves past
+    it hold nothing and are never found).
     """
 
     def __init__(self, capacity: int) -> None:
         self.leaves = 1 << max(0, (capacity - 1).bit_length())
-        self.nodes = np.zeros(2 * self.leaves - 1, dtype=np.float64)
+        self.block = min(BLOCK, self.leaves)
+        self.priorities = np.zeros(self.leaves, dtype=np.float64)
+        self.block_sums = np.zeros(self.leaves // self.block, dtype=np.float64)
 
     @property
     def total(self) -> float:
-        return float(self.nodes[0])
+        return float(self.block_sums.sum())
 
     def update(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        """Set leaf priorities and repair every ancestor (log n per leaf)."""
-        for index, priority in zip(np.asarray(indices), np.asarray(priorities), strict=True):
-            node = int(index) + self.leaves - 1
-            change = float(priority) - self.nodes[node]
-            while True:
-                self.nodes[node] += change
-                if node == 0:
-                    break
-                node = (node - 1) // 2
+        """Set leaf priorities (where a leaf is named twice, the last value wins) and re-add
+        the blocks they are in."""
+        indices, priorities = np.asarray(indices), np.asarray(priorities, dtype=np.float64)
+        if len(indices) == 1:  # one new transition: the common case, kept cheap
+            leaf = int(indices[0])
+            self.priorities[leaf] = priorities[0]
+            first = leaf - leaf % self.block
+            self.block_sums[leaf // self.block] = self.priorities[first:first + self.block].sum()
+            return
+        reversed_first = np.unique(indices[::-1], return_index=True)[1]
+        last = len(indices) - 1 - reversed_first
+        self.priorities[indices[last]] = priorities[last]
+        blocks = np.unique(indices // self.block)
+        self.block_sums[blocks] = self.priorities.reshape(-1, self.block)[blocks].sum(axis=1)
 
     def get(self, indices: np.ndarray) -> np.ndarray:
-        return self.nodes[np.asarray(indices) + self.leaves - 1]
+        return self.priorities[np.asarray(indices)]
 
     def find(self, values: np.ndarray) -> np.ndarray:
-        """Leaf index of each prefix-sum value, all values descending the tree together."""
-        values = np.array(values, dtype=np.float64)
-        node = np.zeros(len(values), dtype=np.int64)
-        for _ in range(self.leaves.bit_length() - 1):  # the tree is perfect: every path as deep
-            left = 2 * node + 1
-            left_sum = self.nodes[left]
-            go_right = values > left_sum
-            values = np.where(go_right, values - left_sum, values)
-            node = left + go_right
-        return node - (self.leaves - 1)
+        """Leaf index of each prefix-sum value: the leaf whose running sum first reaches it
+        (a value equal to a running sum belongs to the leaf it closes)."""
+        values = np.asarray(values, dtype=np.float64)
+        running = np.cumsum(self.block_sums)
+        block = np.minimum(np.searchsorted(running, values, side="left"), len(running) - 1)
+        within = values - (running[block] - self.block_sums[block])
+        block_running = np.cumsum(self.priorities.reshape(-1, self.block)[block], axis=1)
+        leaf = np.minimum((block_running < within[:, None]).sum(axis=1), self.block - 1)
+        return block * self.block + leaf
+
+    def state(self) -> np.ndarray:
+        return self.priorities
+
+    def load(self, saved: np.ndarray) -> None:
+        """Leaf priorities as ``state`` gives them, or the node array of the binary tree
+        memories were saved with before (its leaves are its last ``leaves`` entries)."""
+        self.priorities[:] = saved[len(saved) - self.leaves:]
+        self.block_sums[:] = self.priorities.reshape(-1, self.block).sum(axis=1)
 
 
 class UniformMemory:
@@ -183,8 +206,8 @@ class AccidentMemory(UniformMemory):
             self.tree.update(indices, self._priority(self.rewards[indices], td_errors))
 
     def state(self) -> dict[str, np.ndarray]:
-        return {**super().state(), "tree": self.tree.nodes}
+        return {**super().state(), "tree": self.tree.state()}
 
     def load_state(self, state: dict[str, np.ndarray]) -> None:
         super().load_state(state)
-        self.tree.nodes[:] = state["tree"]
+        self.tree.load(state["tree"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -28,6 +29,8 @@ class MLPQNetwork(nn.Module):
             width = size
         self.layers = nn.ModuleList(layers)
         self._params = [(layer.weight, layer.bias) for layer in layers]
+        self._arrays: list[tuple[np.ndarray, np.ndarray]] = []
+        self._arrays_of: list[int] = []
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs.reshape(obs.shape[0], -1)
@@ -36,6 +39,22 @@ class MLPQNetwork(nn.Module):
             x = F.linear(x, weight, bias)
             if i < last:
                 x = torch.relu(x)
+        return x
+
+    def q_values_of_one(self, obs: np.ndarray) -> np.ndarray:
+        """The forward pass of one observation in numpy, on views of the parameters (which
+        training updates in place): torch's dispatch costs several times this small product,
+        and the agent acts once per step."""
+        pointers = [weight.data_ptr() for weight, _ in self._params]
+        if pointers != self._arrays_of:  # new parameter storage (flattened, or loaded anew)
+            self._arrays = [(w.detach().numpy().T, b.detach().numpy()) for w, b in self._params]
+            self._arrays_of = pointers
+        x = np.asarray(obs, dtype=np.float32).reshape(-1)
+        last = len(self._arrays) - 1
+        for i, (weight_t, bias) in enumerate(self._arrays):
+            x = x @ weight_t + bias
+            if i < last:
+                x = np.maximum(x, 0.0)
         return x
 
 
@@ -123,6 +142,15 @@ class ObjectSetQNetwork(nn.Module):
         encoded = self.encoder(pairs) * present  # ReLU output >= 0: an absent row is all zero
         pooled = torch.cat([ego, encoded.sum(dim=1), encoded.amax(dim=1)], dim=-1)
         return self.head(pooled)
+
+
+def q_values_of_one(network: nn.Module, obs: np.ndarray) -> np.ndarray:
+    """The Q-values of one observation, without gradients (the flat MLP's numpy pass, else
+    torch's)."""
+    if isinstance(network, MLPQNetwork):
+        return network.q_values_of_one(obs)
+    with torch.inference_mode():
+        return network(torch.as_tensor(obs).unsqueeze(0))[0].numpy()
 
 
 def build_q_network(obs_kind: str, obs_shape: tuple[int, ...], hidden: tuple[int, ...],
