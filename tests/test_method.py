@@ -235,8 +235,11 @@ def test_importance_weights_are_off_by_default():
 # -- the memory across a resume --------------------------------------------------------------
 
 def assert_same_batch(a: Batch, b: Batch) -> None:
+    """The same transitions, weights and slots (a slot's write count, ``versions``, is the
+    learner's bookkeeping, not content: a loaded memory counts its slots anew)."""
     for name, x, y in zip(Batch._fields, a, b, strict=True):
-        np.testing.assert_array_equal(x, y, err_msg=name)
+        if name != "versions":
+            np.testing.assert_array_equal(x, y, err_msg=name)
 
 
 @pytest.mark.parametrize("kind", ["accident", "uniform"])

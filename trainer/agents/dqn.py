@@ -18,7 +18,8 @@ from torch.nn import functional as F
 from dilemma_contract.training_config import TrainConfig
 from trainer.agents.flat_adam import FlatAdam
 from trainer.agents.memory import Batch
-from trainer.agents.networks import build_q_network, q_values_of_one
+from trainer.agents.networks import N_ACTIONS, build_q_network, q_values_of_one
+from trainer.agents.target_values import TargetValueCache
 
 
 class DQNAgent:
@@ -31,6 +32,7 @@ class DQNAgent:
         self.target.load_state_dict(self.online.state_dict())
         self.target.eval()
         self.optimizer = FlatAdam(self.online, lr=config.lr)
+        self.target_values = TargetValueCache(config.buffer_size, N_ACTIONS)
         # Switching train/eval walks every module; only batch-norm networks need it.
         self._needs_mode_switch = any(isinstance(m, nn.BatchNorm2d) for m in self.online.modules())
         self.loss_fn = F.smooth_l1_loss if config.loss == "huber" else F.mse_loss
@@ -72,8 +74,13 @@ class DQNAgent:
         if self.config.double:
             with torch.no_grad(), self._eval_mode():
                 next_online = self.online(next_obs)
+        if batch.versions is None:
+            with torch.no_grad():
+                next_target = self.target(next_obs)
+        else:
+            next_target = self.target_values.lookup(self.target, batch.indices, batch.versions,
+                                                    batch.next_observations)
         with torch.no_grad():
-            next_target = self.target(next_obs)
             if next_online is not None:
                 best = next_online.argmax(dim=1, keepdim=True)
                 next_value = next_target.gather(1, best).squeeze(1)
@@ -96,6 +103,7 @@ class DQNAgent:
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.online.state_dict())
+        self.target_values.target_changed()
 
     def state_dict(self) -> dict[str, Any]:
         return {"online": self.online.state_dict(), "target": self.target.state_dict(),
@@ -104,5 +112,6 @@ class DQNAgent:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.online.load_state_dict(state["online"])
         self.target.load_state_dict(state["target"])
+        self.target_values.target_changed()
         if "optimizer" in state:
             self.optimizer.load_state_dict(state["optimizer"])

@@ -22,6 +22,12 @@ from torch import nn
 BETAS = (0.9, 0.999)
 EPS = 1e-8
 """torch.optim.Adam's defaults, which training has always used."""
+SQRT_FLOOR = 1e-30
+"""The second moment's floor under the square root. A parameter that never gets a gradient
+(the weights of an always-zero input) has a second moment of exactly 0, or decays into the
+denormal range, and the square root of those is several times slower than of a normal number
+on this hardware (35 vs 135-980 us for 34,000 of them). Its root, 1e-15, is lost beside
+eps * sqrt(bias correction) >= 3e-10; and such a parameter's first moment is as small."""
 CLIP_EPS = 1e-6
 """Added to the norm before dividing, as ``torch.nn.utils.clip_grad_norm_`` does."""
 
@@ -72,8 +78,8 @@ class FlatAdam:
         bias_correction1 = 1 - beta1 ** self.steps
         root_correction2 = math.sqrt(1 - beta2 ** self.steps)
         # m / (sqrt(v) / c2 + eps) == c2 * m / (sqrt(v) + eps * c2): no division pass
-        denominator = torch.sqrt(self.exp_avg_sq, out=self._denominator).add_(
-            EPS * root_correction2)
+        denominator = torch.clamp(self.exp_avg_sq, min=SQRT_FLOOR, out=self._denominator)
+        denominator.sqrt_().add_(EPS * root_correction2)
         self.flat.addcdiv_(self.exp_avg, denominator,
                            value=-self.lr * root_correction2 / bias_correction1)
 

@@ -28,6 +28,9 @@ class Batch(NamedTuple):
     horizons: np.ndarray | None = None
     """Decisions each reward spans (n-step returns): the next state's value is discounted by
     gamma ** horizon. None: one step each."""
+    versions: np.ndarray | None = None
+    """How many transitions the memory had written to each sampled slot (a slot's content is
+    the same while its version is): the learner reuses what it computed of it. None: unknown."""
 
 
 BLOCK = 64
@@ -109,6 +112,7 @@ class UniformMemory:
         self.rewards = np.zeros(capacity, dtype=np.float32)
         self.terminals = np.zeros(capacity, dtype=np.float32)
         self.horizons = np.ones(capacity, dtype=np.float32)
+        self.versions = np.zeros(capacity, dtype=np.int64)
         self.position = 0
         self.size = 0
 
@@ -127,6 +131,7 @@ class UniformMemory:
         self.rewards[slot] = reward
         self.terminals[slot] = float(terminated)
         self.horizons[slot] = horizon
+        self.versions[slot] += 1
         self.position = (slot + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         return slot
@@ -134,7 +139,8 @@ class UniformMemory:
     def _batch(self, indices: np.ndarray, weights: np.ndarray) -> Batch:
         return Batch(self.observations[indices], self.actions[indices], self.rewards[indices],
                      self.next_observations[indices], self.terminals[indices],
-                     weights.astype(np.float32), indices, self.horizons[indices])
+                     weights.astype(np.float32), indices, self.horizons[indices],
+                     self.versions[indices])
 
     def sample(self, batch_size: int, progress: float = 0.0) -> Batch:
         indices = self.rng.integers(0, self.size, size=batch_size)
@@ -158,6 +164,7 @@ class UniformMemory:
         for name in ("observations", "next_observations", "actions", "rewards", "terminals"):
             getattr(self, name)[:size] = state[name]
         self.horizons[:size] = state.get("horizons", 1.0)  # saved before n-step returns: 1
+        self.versions += 1  # every slot's content is new
         self.size, self.position = size, int(state["position"])
 
 
