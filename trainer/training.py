@@ -192,6 +192,7 @@ class Trainer:
         progress = {**asdict(self.progress), "rng": self.streams.state()}
         if with_memory:  # first, so a latest.pt never refers to an older experience memory
             save_arrays(self.run.memory, {**self.memory.state(),
+                                          **self.agent.target_values.state(),
                                           "step": np.array(self.progress.step)})
             self.run.legacy_memory.unlink(missing_ok=True)  # a run from before the rename
         save_checkpoint(path, self.config.to_dict(), self.agent.state_dict(), progress)
@@ -221,6 +222,8 @@ class Trainer:
                       f"{step}; continuing with it (the resumed run is not exact)",
                       file=sys.stderr)
             self.memory.load_state(arrays)
+            if saved_at == step:  # the values were computed by the target network loaded
+                self.agent.target_values.load_state(arrays)
         elif step:
             print(f"{self.run.root}: no {self.run.memory.name}; continuing with an empty "
                   "experience memory", file=sys.stderr)

@@ -156,6 +156,7 @@ class UniformMemory:
             "next_observations": self.next_observations[: self.size],
             "actions": self.actions[: self.size], "rewards": self.rewards[: self.size],
             "terminals": self.terminals[: self.size], "horizons": self.horizons[: self.size],
+            "versions": self.versions[: self.size],
             "position": np.array(self.position), "size": np.array(self.size),
         }
 
@@ -164,7 +165,10 @@ class UniformMemory:
         for name in ("observations", "next_observations", "actions", "rewards", "terminals"):
             getattr(self, name)[:size] = state[name]
         self.horizons[:size] = state.get("horizons", 1.0)  # saved before n-step returns: 1
-        self.versions += 1  # every slot's content is new
+        if "versions" in state:
+            self.versions[:size] = state["versions"]
+        else:  # saved before versions were kept: count every slot as rewritten
+            self.versions += 1
         self.size, self.position = size, int(state["position"])
 
 
