@@ -77,7 +77,7 @@ RAW_ENV_FLOOR = 0.75
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=8000)
-    parser.add_argument("--pairs", type=int, default=3)
+    parser.add_argument("--pairs", type=int, default=5)
     args = parser.parse_args()
     torch.set_num_threads(1)
     figure = f"Training steps/s, {args.steps} steps, one torch thread"
