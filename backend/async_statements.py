@@ -1,12 +1,13 @@
-"""The survey's hottest statement, awaited: an answer's one round trip on PostgreSQL.
+"""The survey's hottest statements, awaited: an answer's, tier 1's and a new session's one round
+trip on PostgreSQL.
 
-Every other survey statement runs synchronously on the event loop (each takes well under a
-millisecond), but while a worker waits for the database — the statement, and the commit's
-flush to disk — its loop can serve nobody else. Answers are most of the survey's traffic, so
-they are sent on asyncio connections of psycopg instead: a worker keeps many answers in flight,
-PostgreSQL runs them side by side and flushes their commits together. The connections are
-few, opened on demand, and kept per event loop (a connection belongs to the loop it was opened
-on).
+The survey's other statements run synchronously (on the event loop, each well under a
+millisecond, or in the thread pool where they commit), but while a worker waits for the
+database — the statement, and the commit's flush to disk — its loop can serve nobody else.
+These requests are most of the survey's traffic, so they are sent on asyncio connections of
+psycopg instead: a worker keeps many in flight, PostgreSQL runs them side by side and flushes
+their commits together. The connections are few, opened on demand, and kept per event loop (a
+connection belongs to the loop it was opened on).
 """
 
 from __future__ import annotations
