@@ -57,11 +57,12 @@ def assert_same_parameters(a: nn.Module, b: nn.Module) -> None:
 @pytest.mark.parametrize("network", [MLPQNetwork, ObjectSetQNetwork])
 def test_flat_adam_trains_as_torch_adam_with_clipping(network):
     reference, ours = twin_networks(network)
+    initial = [p.detach().clone() for p in ours.parameters()]
     torch_adam_steps(reference, torch.optim.Adam(reference.parameters(), lr=1e-3), range(50))
     flat_adam_steps(ours, FlatAdam(ours, lr=1e-3), range(50))
     assert_same_parameters(reference, ours)
-    moved = [(p - q).abs().max().item() for p, q in
-             zip(ours.parameters(), network(OBS_SHAPE, HIDDEN).parameters(), strict=True)]
+    moved = [(p - q).abs().max().item()
+             for p, q in zip(ours.parameters(), initial, strict=True)]
     assert min(moved) > 0, "some parameter never moved: its gradient missed the flat buffer"
 
 
