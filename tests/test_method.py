@@ -336,17 +336,17 @@ def make_batch(obs, actions, rewards, next_obs, terminals, weights=None) -> Batc
 
 
 def captured_targets(agent: DQNAgent, batch: Batch) -> np.ndarray:
-    """The TD targets ``learn`` regresses on, read at its loss function."""
+    """The TD targets ``learn`` regresses on, read as it asks for them."""
     seen = {}
-    real = agent.loss_fn
+    real = agent.td_targets
 
-    def spy(q, target, **kwargs):
-        seen["q"], seen["target"] = q.detach().clone(), target.detach().clone()
-        return real(q, target, **kwargs)
+    def spy(batch: Batch) -> torch.Tensor:
+        seen["target"] = real(batch).clone()
+        return seen["target"]
 
-    agent.loss_fn = spy
+    agent.td_targets = spy
     agent.learn(batch)
-    agent.loss_fn = real
+    del agent.td_targets
     return seen["target"].numpy()
 
 

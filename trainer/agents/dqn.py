@@ -18,8 +18,9 @@ from torch.nn import functional as F
 from dilemma_contract.training_config import TrainConfig
 from trainer.agents.flat_adam import FlatAdam
 from trainer.agents.memory import Batch
-from trainer.agents.networks import N_ACTIONS, build_q_network, q_values_of_one
+from trainer.agents.networks import N_ACTIONS, MLPQNetwork, build_q_network, q_values_of_one
 from trainer.agents.target_values import TargetValueCache
+from trainer.agents.td_loss import td_loss_and_gradient
 
 
 class DQNAgent:
@@ -64,42 +65,53 @@ class DQNAgent:
     def learn(self, batch: Batch) -> tuple[float, np.ndarray]:
         """One gradient step; returns the loss and the per-sample |TD error|."""
         obs = torch.from_numpy(batch.observations)
-        next_obs = torch.from_numpy(batch.next_observations)
         actions = torch.from_numpy(batch.actions)
-        rewards = torch.from_numpy(batch.rewards)
-        terminals = torch.from_numpy(batch.terminals)
-        weights = torch.from_numpy(batch.weights)
-        q_all = self.online(obs)
-        next_online = None
-        if self.config.double:
-            with torch.no_grad(), self._eval_mode():
-                next_online = self.online(next_obs)
-        if batch.versions is None:
-            with torch.no_grad():
-                next_target = self.target(next_obs)
+        if isinstance(self.online, MLPQNetwork):  # back-propagated by hand
+            q_all, activations = self.online.forward_keeping_activations(obs)
         else:
-            next_target = self.target_values.lookup(self.target, batch.indices, batch.versions,
-                                                    batch.next_observations)
-        with torch.no_grad():
-            if next_online is not None:
-                best = next_online.argmax(dim=1, keepdim=True)
-                next_value = next_target.gather(1, best).squeeze(1)
-            else:
-                next_value = next_target.max(dim=1).values
-            discount = (self.config.gamma if batch.horizons is None
-                        else torch.from_numpy(self.config.gamma ** batch.horizons))
-            target = rewards + discount * (1.0 - terminals) * next_value
-        q = q_all.gather(1, actions.unsqueeze(1)).squeeze(1)
-        if self.config.importance_beta > 0:
-            loss = (self.loss_fn(q, target, reduction="none") * weights).mean()
-        else:  # all weights are one: skip the multiply, forward and backward
-            loss = self.loss_fn(q, target)
-        self.optimizer.zero_grad()
-        loss.backward()
+            q_all = self.online(obs)
+        target = self.td_targets(batch)
+        rows = torch.arange(len(actions))
+        weights = (torch.from_numpy(batch.weights) if self.config.importance_beta > 0
+                   else None)  # all weights one: skip the multiply, forward and backward
+        if isinstance(self.online, MLPQNetwork):
+            q = q_all[rows, actions]
+            loss, grad_q = td_loss_and_gradient(q, target, weights, self.config.loss)
+            grad_q_all = torch.zeros_like(q_all)
+            grad_q_all[rows, actions] = grad_q
+            self.online.backward_into(activations, grad_q_all)
+        else:
+            q = q_all[rows, actions]
+            loss_tensor = (self.loss_fn(q, target) if weights is None
+                           else (self.loss_fn(q, target, reduction="none") * weights).mean())
+            self.optimizer.zero_grad()
+            loss_tensor.backward()
+            loss = float(loss_tensor.item())
         if self.config.grad_clip > 0:
             self.optimizer.clip_grad_norm(self.config.grad_clip)
         self.optimizer.step()
-        return float(loss.item()), (q - target).abs().detach().numpy()
+        return loss, (q - target).abs().detach().numpy()
+
+    @torch.no_grad()
+    def td_targets(self, batch: Batch) -> torch.Tensor:
+        """What ``learn`` regresses on: reward + discount * value of the next observation (the online network's choice,
+        valued by the target network, under double DQN; the target network's best else)."""
+        next_obs = torch.from_numpy(batch.next_observations)
+        if batch.versions is None:
+            next_target = self.target(next_obs)
+        else:
+            next_target = self.target_values.lookup(self.target, batch.indices, batch.versions,
+                                                    batch.next_observations)
+        if self.config.double:
+            with self._eval_mode():
+                best = self.online(next_obs).argmax(dim=1, keepdim=True)
+            next_value = next_target.gather(1, best).squeeze(1)
+        else:
+            next_value = next_target.max(dim=1).values
+        discount = (self.config.gamma if batch.horizons is None
+                    else torch.from_numpy(self.config.gamma ** batch.horizons))
+        terminals = torch.from_numpy(batch.terminals)
+        return torch.from_numpy(batch.rewards) + discount * (1.0 - terminals) * next_value
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.online.state_dict())

@@ -41,6 +41,36 @@ class MLPQNetwork(nn.Module):
                 x = torch.relu(x)
         return x
 
+    @torch.no_grad()
+    def forward_keeping_activations(self, obs: torch.Tensor
+                                    ) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """The Q-values and every layer's input, for ``backward_into`` (no autograd graph)."""
+        x = obs.reshape(obs.shape[0], -1)
+        inputs = []
+        last = len(self._params) - 1
+        for i, (weight, bias) in enumerate(self._params):
+            inputs.append(x)
+            x = torch.addmm(bias, x, weight.t())
+            if i < last:
+                x.clamp_(min=0.0)  # ReLU in place: the next layer's input keeps it
+        return x, inputs
+
+    @torch.no_grad()
+    def backward_into(self, inputs: list[torch.Tensor], grad_q: torch.Tensor) -> None:
+        """Back-propagate d(loss)/d(Q-values) through the layers by hand, writing (not adding)
+        every parameter's ``.grad``: at a minibatch of 128 through three small layers,
+        autograd's graph bookkeeping costs as much as the products themselves."""
+        grad = grad_q
+        for i in range(len(self._params) - 1, -1, -1):
+            weight, bias = self._params[i]
+            x = inputs[i]
+            if weight.grad is None or bias.grad is None:  # not flattened by an optimizer
+                weight.grad, bias.grad = torch.empty_like(weight), torch.empty_like(bias)
+            torch.mm(grad.t(), x, out=weight.grad)
+            torch.sum(grad, dim=0, out=bias.grad)
+            if i > 0:  # the input of layer i is the ReLU output of layer i - 1
+                grad = torch.mm(grad, weight).masked_fill_(x <= 0.0, 0.0)
+
     def q_values_of_one(self, obs: np.ndarray) -> np.ndarray:
         """The forward pass of one observation in numpy, on views of the parameters (which
         training updates in place): torch's dispatch costs several times this small product,
