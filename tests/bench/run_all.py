@@ -1,7 +1,8 @@
 """``make bench``: every bench in this folder, one after another, their output written to
 ``docs/bench-results.md`` (the file the README links), headed by when and on what machine they
 ran. The figures to quote are the ratios each bench measures in one run; nothing is copied by
-hand.
+hand. Naming benches (``make bench NAMES="train_speed"``) reruns those alone and replaces their
+sections in an existing results file, each section saying when it ran.
 
     .venv/bin/python tests/bench/run_all.py [--out docs/bench-results.md] [NAME ...]
 """
@@ -9,8 +10,10 @@ hand.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -28,15 +31,39 @@ def benches(names: list[str]) -> list[Path]:
     return [p for p in every if not names or p.stem in names]
 
 
+SECTION = re.compile(r"^## `(?P<name>[\w.]+)`", re.MULTILINE)
+
+
+UNDATED = re.compile(r"^(## `[\w.]+` \(\d+ s)\)", re.MULTILINE)
+FILE_DATE = re.compile(r"Written by `make bench` on (\d{4}-\d\d-\d\d \d\d:\d\d UTC)")
+"""A results file from before sections were dated: its one date goes into each heading."""
+
+
+def existing_sections(path: Path) -> dict[str, str]:
+    """The sections of a results file by bench file name (none when there is no file)."""
+    if not path.exists():
+        return {}
+    text = path.read_text()
+    if dated := FILE_DATE.search(text):
+        text = UNDATED.sub(rf"\1, {dated[1]})", text)
+    starts = [m.start() for m in SECTION.finditer(text)] + [len(text)]
+    return {SECTION.match(text, a)["name"]: text[a:b].rstrip() + "\n"
+            for a, b in itertools.pairwise(starts)}
+
+
+def header() -> str:
+    return ("# Benchmark results\n\nWritten by `make bench` (each section says when it ran); "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python "
+            f"{platform.python_version()}. Each bench measures ours against its reference in "
+            "the same run; quote the ratios.\n")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", type=Path, default=Path("docs/bench-results.md"))
     parser.add_argument("names", nargs="*", help="bench file names without .py (default: all)")
     args = parser.parse_args()
-    sections = [f"# Benchmark results\n\nWritten by `make bench` on "
-                f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC; {platform.machine()}, "
-                f"{os.cpu_count()} cores, Python {platform.python_version()}. Each bench "
-                "measures ours against its reference in the same run; quote the ratios.\n"]
+    sections = existing_sections(args.out) if args.names else {}
     failed = 0
     for bench in benches(args.names):
         print(f"== {bench.name}", flush=True)
@@ -46,10 +73,11 @@ def main() -> int:
         failed += result.returncode != 0
         output = result.stdout.strip()
         markdown = output.startswith("#")
-        sections.append(f"## `{bench.name}` ({time.monotonic() - started:.0f} s"
-                        f"{', FAILED' if result.returncode else ''})\n\n"
-                        + (output if markdown else f"```text\n{output}\n```") + "\n")
-    write_text(args.out, "\n".join(sections))
+        sections[bench.name] = (f"## `{bench.name}` ({time.monotonic() - started:.0f} s, "
+                                f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC"
+                                f"{', FAILED' if result.returncode else ''})\n\n"
+                                + (output if markdown else f"```text\n{output}\n```") + "\n")
+    write_text(args.out, "\n".join([header(), *(sections[k] for k in sorted(sections))]))
     print(f"wrote {args.out}")
     return 1 if failed else 0
 

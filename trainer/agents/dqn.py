@@ -71,17 +71,15 @@ class DQNAgent:
         else:
             q_all = self.online(obs)
         target = self.td_targets(batch)
-        rows = torch.arange(len(actions))
+        chosen = actions.unsqueeze(1)
+        q = q_all.gather(1, chosen).squeeze(1)
         weights = (torch.from_numpy(batch.weights) if self.config.importance_beta > 0
                    else None)  # all weights one: skip the multiply, forward and backward
         if isinstance(self.online, MLPQNetwork):
-            q = q_all[rows, actions]
             loss, grad_q = td_loss_and_gradient(q, target, weights, self.config.loss)
-            grad_q_all = torch.zeros_like(q_all)
-            grad_q_all[rows, actions] = grad_q
+            grad_q_all = torch.zeros_like(q_all).scatter_(1, chosen, grad_q.unsqueeze(1))
             self.online.backward_into(activations, grad_q_all)
         else:
-            q = q_all[rows, actions]
             loss_tensor = (self.loss_fn(q, target) if weights is None
                            else (self.loss_fn(q, target, reduction="none") * weights).mean())
             self.optimizer.zero_grad()
@@ -107,7 +105,7 @@ class DQNAgent:
                 best = self.online(next_obs).argmax(dim=1, keepdim=True)
             next_value = next_target.gather(1, best).squeeze(1)
         else:
-            next_value = next_target.max(dim=1).values
+            next_value = next_target.amax(dim=1)
         discount = (self.config.gamma if batch.horizons is None
                     else torch.from_numpy(self.config.gamma ** batch.horizons))
         terminals = torch.from_numpy(batch.terminals)

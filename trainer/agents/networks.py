@@ -68,8 +68,9 @@ class MLPQNetwork(nn.Module):
                 weight.grad, bias.grad = torch.empty_like(weight), torch.empty_like(bias)
             torch.mm(grad.t(), x, out=weight.grad)
             torch.sum(grad, dim=0, out=bias.grad)
-            if i > 0:  # the input of layer i is the ReLU output of layer i - 1
-                grad = torch.mm(grad, weight).masked_fill_(x <= 0.0, 0.0)
+            if i > 0:  # the input of layer i is the ReLU output of layer i - 1, >= 0: its
+                # sign is ReLU's derivative (a float mask: bool masks are several times slower)
+                grad = torch.mm(grad, weight).mul_(x.sign())
 
     def q_values_of_one(self, obs: np.ndarray) -> np.ndarray:
         """The forward pass of one observation in numpy, on views of the parameters (which
