@@ -92,8 +92,9 @@ class DQNAgent:
 
     @torch.no_grad()
     def td_targets(self, batch: Batch) -> torch.Tensor:
-        """What ``learn`` regresses on: reward + discount * value of the next observation (the online network's choice,
-        valued by the target network, under double DQN; the target network's best else)."""
+        """What ``learn`` regresses on: reward + discount * value of the next observation
+        (the online network's choice valued by the target network, under double DQN; the
+        target network's best, else)."""
         next_obs = torch.from_numpy(batch.next_observations)
         if batch.versions is None:
             next_target = self.target(next_obs)
