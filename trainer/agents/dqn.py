@@ -37,6 +37,9 @@ class DQNAgent:
         # Switching train/eval walks every module; only batch-norm networks need it.
         self._needs_mode_switch = any(isinstance(m, nn.BatchNorm2d) for m in self.online.modules())
         self.loss_fn = F.smooth_l1_loss if config.loss == "huber" else F.mse_loss
+        self._by_hand = isinstance(self.online, MLPQNetwork)
+        """The flat MLP back-propagates by hand (``MLPQNetwork.backward_into``); the others
+        through autograd."""
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values of one observation, in eval mode (no batch-norm statistics update)."""
@@ -66,7 +69,7 @@ class DQNAgent:
         """One gradient step; returns the loss and the per-sample |TD error|."""
         obs = torch.from_numpy(batch.observations)
         actions = torch.from_numpy(batch.actions)
-        if isinstance(self.online, MLPQNetwork):  # back-propagated by hand
+        if self._by_hand:
             q_all, activations = self.online.forward_keeping_activations(obs)
         else:
             q_all = self.online(obs)
@@ -75,7 +78,7 @@ class DQNAgent:
         q = q_all.gather(1, chosen).squeeze(1)
         weights = (torch.from_numpy(batch.weights) if self.config.importance_beta > 0
                    else None)  # all weights one: skip the multiply, forward and backward
-        if isinstance(self.online, MLPQNetwork):
+        if self._by_hand:
             loss, grad_q = td_loss_and_gradient(q, target, weights, self.config.loss)
             grad_q_all = torch.zeros_like(q_all).scatter_(1, chosen, grad_q.unsqueeze(1))
             self.online.backward_into(activations, grad_q_all)
