@@ -59,7 +59,8 @@ class MLPQNetwork(nn.Module):
     def backward_into(self, inputs: list[torch.Tensor], grad_q: torch.Tensor) -> None:
         """Back-propagate d(loss)/d(Q-values) through the layers by hand, writing (not adding)
         every parameter's ``.grad``: at a minibatch of 128 through three small layers,
-        autograd's graph bookkeeping costs as much as the products themselves."""
+        autograd's per-operation bookkeeping is a large share of a learning step (about a
+        sixth, measured against the autograd version)."""
         grad = grad_q
         for i in range(len(self._params) - 1, -1, -1):
             weight, bias = self._params[i]
