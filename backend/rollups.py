@@ -152,6 +152,42 @@ def apply(conn: Connection, contribution: Contribution, sign: int = 1) -> None:
         conn.execute(_UPSERT, rows)
 
 
+def finished_survey_sql(finished: str, choices: str) -> str:
+    """PostgreSQL: a CTE (``counted``) adding one finished survey to the totals, inside the
+    statement that finishes it, so the answer, the completion and the totals commit as one.
+    ``finished`` names a CTE of at most one row (``passed``, ``pattern`` and the tier-1 columns),
+    ``choices`` one of that survey's choices (``scenario_id``, ``option_id``, ``outcome``); the
+    statement's parameters carry ``shard`` and ``hour``. Its rows are ``Contribution.rows``'s,
+    written in the same order (``COLLATE "C"`` is Python's code-point order), so it never
+    deadlocks with ``apply``; tests/backend/test_rollups.py checks them against a recount."""
+    groups = ", ".join(["('', '')", *(
+        f"('{c}', lower(CAST({finished}.{c} AS text)))" for c in GROUP_COLUMNS)])
+    key = f"c.scenario_id || '{FIELD_SEPARATOR}' || c.option_id || '{FIELD_SEPARATOR}' || c.outcome"
+    return f"""counted_groups AS (
+    SELECT g.col, g.value FROM {finished}
+    CROSS JOIN LATERAL (VALUES {groups}) AS g(col, value) WHERE g.value IS NOT NULL
+), counted AS (
+    INSERT INTO rollup_counts ({", ".join(KEY_COLUMNS)}, n)
+    SELECT t.measure, (SELECT passed FROM {finished}), t.col, t.value, t.key,
+           CAST(%(shard)s AS smallint), 1
+    FROM (SELECT '{PATTERN}', '', '', pattern FROM {finished}
+          UNION ALL SELECT '{HOUR}', '', '', CAST(%(hour)s AS text) FROM {finished}
+          UNION ALL SELECT '{PEOPLE}', col, value, '' FROM counted_groups
+          UNION ALL SELECT '{CHOICE}', g.col, g.value, {key}
+                    FROM counted_groups AS g, {choices} AS c) AS t(measure, col, value, key)
+    ORDER BY t.measure COLLATE "C", t.col COLLATE "C", t.value COLLATE "C", t.key COLLATE "C"
+    ON CONFLICT ({", ".join(KEY_COLUMNS)}) DO UPDATE SET n = rollup_counts.n + excluded.n
+)"""
+
+
+def finished_pattern_sql(choices: str) -> str:
+    """PostgreSQL: the ``pattern`` of the choices in CTE ``choices`` (``Contribution.pattern``:
+    ordered by scenario in code-point order)."""
+    key = f"scenario_id || '{FIELD_SEPARATOR}' || option_id || '{FIELD_SEPARATOR}' || outcome"
+    return (f"COALESCE((SELECT string_agg({key}, '{CHOICE_SEPARATOR}' ORDER BY scenario_id "
+            f"COLLATE \"C\") FROM {choices}), '')")
+
+
 # -- reading ---------------------------------------------------------------------------------
 
 _SUMS = (select(ROLLUPS.c.group_column, ROLLUPS.c.group_value, ROLLUPS.c.key,

@@ -337,9 +337,10 @@ def record_answer(conn: Connection, respondent: RespondentState, items: dict[str
     return Recorded(scenario_id, option_id, position, False, next_item_id(respondent))
 
 
+_GROUPS = ", ".join(rollups.GROUP_COLUMNS)
 IN_TURN = """
 WITH r AS (
-    SELECT id, locale, item_order FROM respondents
+    SELECT id, locale, item_order, attention_passed, """ + _GROUPS + """ FROM respondents
     WHERE id = %(respondent_key)s AND tier1_at IS NOT NULL AND completed_at IS NULL
 ), n AS (
     SELECT count(*) AS answered FROM answers WHERE respondent_id = %(respondent_key)s
@@ -350,16 +351,30 @@ WITH r AS (
            r.locale, %(now)s
     FROM r, n
     WHERE (r.item_order ->> CAST(n.answered AS integer)) = CAST(%(scenario_id)s AS text)
-      AND n.answered + 1 < json_array_length(r.item_order)
     ON CONFLICT DO NOTHING
     RETURNING position
-), attention AS (
-    UPDATE respondents SET attention_passed = CAST(%(attention_passed)s AS boolean)
-    WHERE id = %(respondent_key)s AND CAST(%(attention_passed)s AS boolean) IS NOT NULL
-      AND EXISTS (SELECT 1 FROM stored)
-)
-SELECT stored.position, respondents.id, locale, item_order, option_orders, tier1_at,
-       completed_at, attention_passed, """ + ", ".join(rollups.GROUP_COLUMNS) + """,
+), choices AS (
+    SELECT scenario_id, option_id, outcome FROM answers
+    WHERE respondent_id = %(respondent_key)s AND scenario_id <> '""" + ATTENTION_ID + """'
+    UNION ALL
+    SELECT CAST(%(scenario_id)s AS text), CAST(%(option_id)s AS text), CAST(%(outcome)s AS text)
+    WHERE CAST(%(scenario_id)s AS text) <> '""" + ATTENTION_ID + """'
+), finished AS (
+    SELECT COALESCE(CAST(%(attention_passed)s AS boolean), r.attention_passed, false) AS passed,
+           """ + rollups.finished_pattern_sql("choices") + """ AS pattern, """ + ", ".join(
+    f"r.{c}" for c in rollups.GROUP_COLUMNS) + """
+    FROM r, n, stored WHERE n.answered + 1 = json_array_length(r.item_order)
+), marked AS (
+    UPDATE respondents
+    SET attention_passed = COALESCE(CAST(%(attention_passed)s AS boolean), attention_passed),
+        completed_at = CASE WHEN EXISTS (SELECT 1 FROM finished) THEN %(now)s END,
+        answer_pattern = (SELECT pattern FROM finished)
+    WHERE id = %(respondent_key)s AND EXISTS (SELECT 1 FROM stored)
+      AND (CAST(%(attention_passed)s AS boolean) IS NOT NULL OR EXISTS (SELECT 1 FROM finished))
+    RETURNING completed_at
+), """ + rollups.finished_survey_sql("finished", "choices") + """
+SELECT stored.position, (SELECT completed_at FROM marked), respondents.id, locale, item_order,
+       option_orders, tier1_at, completed_at, attention_passed, """ + _GROUPS + """,
        CASE WHEN stored.position IS NULL THEN (
            SELECT string_agg(scenario_id || '""" + PAIR_SEPARATOR + """' || option_id,
                              '""" + LIST_SEPARATOR + """')
@@ -369,10 +384,11 @@ WHERE respondents.id = %(respondent_key)s
 """
 """An answer in turn, or else the respondent, in one round trip (PostgreSQL). The answer is
 stored only if the respondent exists, gave tier 1, has not finished, and ``scenario_id`` is the
-item after the ones answered — and it is not their last (that one settles completion and the
-running totals, in a transaction); an attention check's answer sets its result in the same
-statement. When nothing was stored the row carries the respondent as ``_LOAD`` reads them (the
-statement's snapshot: from before it), so the rules can decide without another query."""
+item after the ones answered; an attention check's answer sets its result in the same
+statement, and the last answer the completion, its ``answer_pattern`` and its running totals
+(``rollups.finished_survey_sql``): all of it commits together, or none of it. When nothing was
+stored the row carries the respondent as ``_LOAD`` reads them (the statement's snapshot: from
+before it), so the rules can decide without another query."""
 
 
 _LOADED_COLUMNS = ("id, locale, item_order, option_orders, tier1_at, completed_at, "
@@ -414,9 +430,10 @@ def in_turn_params(respondent_id: str, items: Mapping[str, Item], scenario_id: s
     option = item.option(option_id) if item is not None else None
     if option is None:
         return None
+    now = utcnow()
     return {"respondent_key": respondent_id, "scenario_id": scenario_id,
             "option_id": option_id, "outcome": option.outcome, "time_ms": time_ms,
-            "now": utcnow(),
+            "now": now, "hour": rollups.hour_of(now), "shard": rollups.shard_of(respondent_id),
             "attention_passed": option_id == ATTENTION_CORRECT if item.attention_check else None}
 
 
@@ -432,15 +449,15 @@ def in_turn_outcome(conn: Connection, row: tuple | None, items: Mapping[str, Ite
     ``conn`` serves the rare follow-up (a respondent whose remaining dilemmas were retired)."""
     if row is None:
         return InTurn(None, None)
-    position, respondent_id, locale, order, option_orders, tier1_at = row[:6]
+    position, completed_at, respondent_id, locale, order, option_orders, tier1_at = row[:7]
     if position is None:
-        return InTurn(None, _respondent(conn, row[1:], items))
+        return InTurn(None, _respondent(conn, row[2:], items))
     answered = dict.fromkeys(order[:position + 1], "")  # which, not what: the next is known
-    respondent = RespondentState(respondent_id, locale, order, option_orders, tier1_at, None,
-                                 answered)
+    respondent = RespondentState(respondent_id, locale, order, option_orders, tier1_at,
+                                 completed_at, answered)
     next_id = next((i for i in order[position + 1:] if i in items), None)
-    if next_id is None:  # only retired dilemmas were left: loading settles the completion
-        respondent = load_respondent(conn, respondent_id, items)
+    if next_id is None and completed_at is None:  # only retired dilemmas were left: loading
+        respondent = load_respondent(conn, respondent_id, items)  # settles the completion
     return InTurn(Recorded(scenario_id, option_id, position, False, next_id), respondent)
 
 

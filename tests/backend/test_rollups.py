@@ -11,6 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend import rollups
+from backend.async_statements import AsyncStatements
 from backend.attention import ATTENTION_CORRECT, ATTENTION_ID
 from backend.dashboard_queries import agreement_report, group_report
 from backend.dashboard_schemas import Exclusions
@@ -21,7 +22,8 @@ from tests.backend.helpers import TIER1, respond_choosing
 THREADS = 4
 RESPONDENTS_PER_THREAD = 6
 FAULT_RATE = 0.15
-"""Share of completions and withdrawals that fail at their last statement (then retried)."""
+"""Share of completions and withdrawals that fail at their last statement, and of
+PostgreSQL's one-statement requests that lose their connection (then retried)."""
 GENDERS = ("female", "male", "other")
 
 
@@ -39,6 +41,24 @@ def flaky(original, rng: random.Random, lock: threading.Lock):
     return call
 
 
+def flaky_statements(rng: random.Random, lock: threading.Lock):
+    """PostgreSQL's one-statement answers (the last one finishing the survey and adding it to
+    the totals): the connection drops before the statement is sent, or after it committed
+    and before its reply came back."""
+    original = AsyncStatements.fetchone
+
+    async def fetchone(self, statement, params):
+        with lock:
+            roll = rng.random()
+        if roll < FAULT_RATE / 2:
+            raise Fault("the database went away before the statement")
+        row = await original(self, statement, params)
+        if roll < FAULT_RATE:
+            raise Fault("the database went away before the reply")
+        return row
+    return fetchone
+
+
 def retried(request):
     """Send until the request is not hit by an injected fault (the browser retries too)."""
     while True:
@@ -52,11 +72,12 @@ def respondent_walk(app, rng: random.Random) -> None:
     """One respondent: random tier-1 answers and choices, some answers sent twice, some
     respondents leave midway, some withdraw after finishing."""
     client = TestClient(app)
-    assert client.post("/api/session", json={"consent": True}).status_code == 201
+    assert retried(lambda: client.post("/api/session", json={"consent": True})
+                   ).status_code == 201
     profile = {**TIER1, "gender": rng.choice(GENDERS), "driving_licence": rng.random() < 0.5}
     if rng.random() < 0.5:  # an optional question answered: one group more to count them in
         profile["country"] = rng.choice(("DE", "CN"))
-    assert client.post("/api/tier1", json=profile).status_code == 200
+    assert retried(lambda: client.post("/api/tier1", json=profile)).status_code == 200
     leaves_after = rng.randrange(12) if rng.random() < 0.2 else None
     answered = 0
     while not (data := client.get("/api/next").json())["done"]:
@@ -79,6 +100,7 @@ def respondent_walk(app, rng: random.Random) -> None:
 def test_running_totals_equal_a_recount_after_a_random_load_with_faults(app, monkeypatch):
     rng, lock = random.Random(7), threading.Lock()
     monkeypatch.setattr(rollups, "apply", flaky(rollups.apply, rng, lock))
+    monkeypatch.setattr(AsyncStatements, "fetchone", flaky_statements(rng, lock))
     seeds = [rng.randrange(1 << 30) for _ in range(THREADS)]
     errors: list[BaseException] = []
 

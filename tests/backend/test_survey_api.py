@@ -204,8 +204,9 @@ def test_answer_counts_are_aggregated_in_sql(app, client):
 
 @pytest.mark.parametrize("settles", ["completion", "attention"])
 def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch, settles):
-    """The last answer and the completion time (the attention check and its result) are one
-    transaction: a failure between the two statements stores neither, and the retry both."""
+    """The last answer, the completion time and the running totals (the attention check and
+    its result) are one transaction: a failure before the last of them stores none, and the
+    retry all."""
     start(client)
     client.post("/api/tier1", json=TIER1)
     while True:
@@ -218,7 +219,8 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
         answer_current(client)
     body = {"scenario_id": item["scenario_id"], "option_id": item["options"][0]["id"],
             "time_to_answer_ms": 700}
-    if not is_last and app.state.engine.dialect.name == "postgresql":
+    on_postgresql = app.state.engine.dialect.name == "postgresql"
+    if not is_last and on_postgresql:
         # one statement stores the attention check's answer and its result: nothing can
         # fail between the two
         assert client.post("/api/answers", json=body).status_code == 201
@@ -226,18 +228,28 @@ def test_an_answer_and_what_it_settles_commit_together(app, client, monkeypatch,
         assert item["scenario_id"] in {a.scenario_id for a in rows(app, Answer)}
         assert respondent.attention_passed is not None
         return
-    # a last answer fails at its last statement (the running totals), the attention check
-    # (when it is not last) after its answer
-    owner, name = (survey.rollups, "apply") if is_last else (survey, "_update")
-    original = getattr(owner, name)
+    if on_postgresql:  # one statement: the database refuses its last part, the totals' rows
+        import psycopg
 
-    def fail_once(*args, **kwargs):
-        monkeypatch.setattr(owner, name, original)
-        raise ConnectionResetError("the database went away mid-request")
+        with app.state.engine.begin() as connection:
+            connection.exec_driver_sql("ALTER TABLE rollup_counts ADD CONSTRAINT refuse_hours "
+                                       "CHECK (measure <> 'hour')")
+        with pytest.raises(psycopg.errors.CheckViolation):
+            client.post("/api/answers", json=body)
+        with app.state.engine.begin() as connection:
+            connection.exec_driver_sql("ALTER TABLE rollup_counts DROP CONSTRAINT refuse_hours")
+    else:  # a last answer fails at its last statement (the running totals), the attention
+        # check (when it is not last) after its answer
+        owner, name = (survey.rollups, "apply") if is_last else (survey, "_update")
+        original = getattr(owner, name)
 
-    monkeypatch.setattr(owner, name, fail_once)
-    with pytest.raises(ConnectionResetError):
-        client.post("/api/answers", json=body)
+        def fail_once(*args, **kwargs):
+            monkeypatch.setattr(owner, name, original)
+            raise ConnectionResetError("the database went away mid-request")
+
+        monkeypatch.setattr(owner, name, fail_once)
+        with pytest.raises(ConnectionResetError):
+            client.post("/api/answers", json=body)
     stored = {a.scenario_id for a in rows(app, Answer)}
     assert item["scenario_id"] not in stored
     (respondent,) = rows(app, Respondent)
@@ -517,8 +529,8 @@ def test_the_tier1_reply_carries_the_first_dilemma(client):
 def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, database_url,
                                                             monkeypatch):
     """The hot path: checking the turn and storing the answer is one round trip, and so is a
-    duplicate (the statement that stores nothing brings the respondent back to decide it); the
-    last answer, which settles completion and the running totals, takes a transaction."""
+    duplicate (the statement that stores nothing brings the respondent back to decide it); and
+    so is the last answer, which settles completion and the running totals with it."""
     if not database_url.startswith("postgresql"):
         pytest.skip("SQLite has no INSERT inside WITH: every answer loads the respondent first")
     import psycopg
@@ -549,11 +561,9 @@ def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, databa
         statements.clear()
         reply = client.post("/api/answers", json=body)
         assert reply.status_code == 201
-        if not is_last:
-            assert len(statements) == 1, statements
-            statements.clear()
-            assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
-            assert len(statements) == 1, statements
-        else:
-            assert len(statements) > 2, "completion and the running totals commit together"
+        assert len(statements) == 1, statements
+        assert reply.json()["done"] is is_last
+        statements.clear()
+        assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
+        assert len(statements) == 1, statements
         data = reply.json()["next"]
