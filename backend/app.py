@@ -144,8 +144,8 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
         log.exception("unhandled error")
         return JSONResponse({"detail": "internal error"}, status_code=500)
 
+    app.include_router(survey_routes.router)  # first: the survey's answers are most requests
     app.include_router(health.router)
-    app.include_router(survey_routes.router)
     app.include_router(vocabulary_routes.router)
     app.include_router(replay_routes.router)
     app.include_router(dashboard_routes.router)

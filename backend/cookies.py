@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hmac
 import secrets
+from functools import lru_cache
 
 from sqlalchemy import Connection, bindparam, select, update
 
@@ -33,6 +34,14 @@ def respondent_token(respondent_id: str, secret: str) -> str:
     return sign(respondent_id, secret, "respondent")
 
 
+VERIFIED_COOKIES = 16_384
+"""Respondent cookies whose verdict is remembered: every survey request presents one, and
+checking its signature again (key derivation, two base64 decodes, an HMAC) cost ~20 µs of a
+~500 µs answer. A cookie never changes its verdict (it carries no expiry), so remembering it
+is exact; the bound keeps a flood of forged cookies from growing the memory."""
+
+
+@lru_cache(maxsize=VERIFIED_COOKIES)
 def respondent_from_token(token: str | None, secret: str) -> str | None:
     """The respondent id if the cookie is authentic, else None."""
     return unsign(token, secret, "respondent")

@@ -7,6 +7,7 @@ the catalog's (options, pictures, reference decisions) and become known to the s
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -78,6 +79,7 @@ def import_publication(directory: Path, data_dir: Path) -> PublicationSummary:
         write_bytes(data_dir / PICTURES_DIR / name, (directory / relative).read_bytes())
         pictures[scenario_id] = f"{PICTURES_DIR}/{name}"
     write_json(publication_file(data_dir), publication.model_copy(update={"pictures": pictures}))
+    _looked.clear()
     return PublicationSummary(pictures=len(pictures),
                               reference_policies=len(publication.reference_decisions),
                               generated_scenarios=len(publication.scenarios))
@@ -94,14 +96,26 @@ def _read(path: Path, mtime_ns: int) -> Publication | None:
     return publication if publication.catalog == catalog_digest() else None
 
 
+RECHECK_SECONDS = 1.0
+"""How long a look at the publication file is trusted: an import by ``backend import`` (another
+process) shows within this; one in this process, at once. Looking on every request (a stat
+and the path built) cost ~36 µs of a ~500 µs answer (tests/bench/answer_cpu.py --profile)."""
+_looked: dict[Path, tuple[float, int | None]] = {}
+"""data_dir -> (when it was looked at, the file's mtime then, None for no file)."""
+
+
 def current_publication(data_dir: Path) -> Publication | None:
     """The publication imported into ``data_dir`` (re-read when a new import replaces it)."""
-    path = publication_file(data_dir)
-    try:
-        mtime = path.stat().st_mtime_ns
-    except FileNotFoundError:
-        return None
-    return _read(path, mtime)
+    now = time.monotonic()
+    looked = _looked.get(data_dir)
+    if looked is None or now - looked[0] >= RECHECK_SECONDS:
+        path = publication_file(data_dir)
+        try:
+            mtime: int | None = path.stat().st_mtime_ns
+        except FileNotFoundError:
+            mtime = None
+        looked = _looked[data_dir] = (now, mtime)
+    return None if looked[1] is None else _read(publication_file(data_dir), looked[1])
 
 
 def reference_decisions(data_dir: Path) -> dict[str, dict[str, str]]:

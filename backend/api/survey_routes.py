@@ -376,3 +376,10 @@ async def withdraw(response: Response, connection: SurveyConnectionDep,
     answers = survey.withdraw(connection, respondent)
     response.delete_cookie(RESPONDENT_COOKIE, path="/")
     return WithdrawnOut(withdrawn=True, answers_deleted=answers)
+
+
+HOT_PATHS = ("/api/answers", "/api/tier1", "/api/session")
+"""Matched first: routes are tried in order, and trying the ones before an answer's cost more
+than its statement's parameters (tests/bench/answer_cpu.py --profile)."""
+router.routes.sort(key=lambda route: HOT_PATHS.index(route.path)
+                   if getattr(route, "path", None) in HOT_PATHS else len(HOT_PATHS))
