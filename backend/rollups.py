@@ -43,6 +43,8 @@ GROUP_COLUMNS = ("gender", "driving_licence", "would_own", "age_band", "country"
 EVERYONE = ""
 CHOICE, PEOPLE, PATTERN, HOUR = "choice", "people", "pattern", "hour"
 HOUR_FORMAT = "%Y-%m-%d %H:00"
+HOUR_FORMAT_SQL = "YYYY-MM-DD HH24:00"
+"""``HOUR_FORMAT`` for PostgreSQL's ``to_char`` (digits are literal there)."""
 FIELD_SEPARATOR, CHOICE_SEPARATOR = "=", ","
 """Catalog ids are ``[a-z0-9-]`` and kinds ``[a-z]``, so neither separator occurs in one."""
 KEY_COLUMNS = ("measure", "attention_passed", "group_column", "group_value", "key", "shard")
@@ -155,11 +157,12 @@ def apply(conn: Connection, contribution: Contribution, sign: int = 1) -> None:
 def finished_survey_sql(finished: str, choices: str) -> str:
     """PostgreSQL: a CTE (``counted``) adding one finished survey to the totals, inside the
     statement that finishes it, so the answer, the completion and the totals commit as one.
-    ``finished`` names a CTE of at most one row (``passed``, ``pattern`` and the tier-1 columns),
+    ``finished`` names a CTE of at most one row (``passed``, ``pattern``, the tier-1 columns),
     ``choices`` one of that survey's choices (``scenario_id``, ``option_id``, ``outcome``); the
-    statement's parameters carry ``shard`` and ``hour``. Its rows are ``Contribution.rows``'s,
-    written in the same order (``COLLATE "C"`` is Python's code-point order), so it never
-    deadlocks with ``apply``; tests/backend/test_rollups.py checks them against a recount."""
+    statement's parameters carry ``shard`` and ``now`` (when it finished). Its rows are
+    ``Contribution.rows``'s, written in the same order (``COLLATE "C"`` is Python's code-point
+    order), so it never deadlocks with ``apply``; tests/backend/test_rollups.py checks them
+    against a recount."""
     groups = ", ".join(["('', '')", *(
         f"('{c}', lower(CAST({finished}.{c} AS text)))" for c in GROUP_COLUMNS)])
     key = f"c.scenario_id || '{FIELD_SEPARATOR}' || c.option_id || '{FIELD_SEPARATOR}' || c.outcome"
@@ -171,7 +174,9 @@ def finished_survey_sql(finished: str, choices: str) -> str:
     SELECT t.measure, (SELECT passed FROM {finished}), t.col, t.value, t.key,
            CAST(%(shard)s AS smallint), 1
     FROM (SELECT '{PATTERN}', '', '', pattern FROM {finished}
-          UNION ALL SELECT '{HOUR}', '', '', CAST(%(hour)s AS text) FROM {finished}
+          UNION ALL SELECT '{HOUR}', '', '', to_char(CAST(%(now)s AS timestamptz)
+                                                     AT TIME ZONE 'UTC', '{HOUR_FORMAT_SQL}')
+                    FROM {finished}
           UNION ALL SELECT '{PEOPLE}', col, value, '' FROM counted_groups
           UNION ALL SELECT '{CHOICE}', g.col, g.value, {key}
                     FROM counted_groups AS g, {choices} AS c) AS t(measure, col, value, key)

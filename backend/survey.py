@@ -12,13 +12,14 @@ statement, committed when it returns. On PostgreSQL an answer and tier 1 are one
 each, awaited by the routes (``IN_TURN``, ``TIER1``: raw SQL for psycopg, whose parameters and
 rows are plain); no ORM bookkeeping anywhere (the survey's hot path; see
 tests/bench/survey_load.py). The answer that settles completion commits it and the running
-totals with it in one transaction; so does the attention check's where the statement cannot
-set it (SQLite, or when it is the last).
+totals with it: in that one statement on PostgreSQL, in one transaction on SQLite (where the
+attention check's answer and its result share one too).
 """
 
 from __future__ import annotations
 
 import json
+import random
 import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -49,7 +50,10 @@ from backend.db import transaction
 from backend.models import Answer, Respondent, utcnow
 from dilemma_contract.catalog import Option, Scenario, Text
 
-_random = secrets.SystemRandom()
+_random = random.Random(secrets.randbits(128))
+"""Draws each respondent's dilemmas and orders: counterbalancing needs uniform draws, not
+unpredictable ones (the system's generator cost ~80 µs of a new session); seeded from the
+system's in each worker process (spawned, so none shares a seed)."""
 RESPONDENTS = Respondent.__table__
 ANSWERS = Answer.__table__
 PAIR_SEPARATOR = "="
@@ -430,10 +434,9 @@ def in_turn_params(respondent_id: str, items: Mapping[str, Item], scenario_id: s
     option = item.option(option_id) if item is not None else None
     if option is None:
         return None
-    now = utcnow()
     return {"respondent_key": respondent_id, "scenario_id": scenario_id,
             "option_id": option_id, "outcome": option.outcome, "time_ms": time_ms,
-            "now": now, "hour": rollups.hour_of(now), "shard": rollups.shard_of(respondent_id),
+            "now": utcnow(), "shard": rollups.shard_of(respondent_id),
             "attention_passed": option_id == ATTENTION_CORRECT if item.attention_check else None}
 
 

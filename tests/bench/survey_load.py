@@ -320,7 +320,7 @@ def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
                  f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
                  f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
                  f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}")
-    print(lines[-1], flush=True)
+    print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
     return seen.rate
 
 
@@ -366,7 +366,7 @@ def open_loop(kind: str, args) -> list[str]:
                      f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms | {p99:.1f} ms | "
                      f"{percentile_ms(seen.answer_latencies, 1.0):.1f} ms | {first:.1f} ms | "
                      f"{'; '.join(verdicts) or '—'} |")
-        print(lines[-1], flush=True)
+        print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
     return lines
 
 
@@ -434,7 +434,7 @@ def dashboard_polling(kind: str, args) -> list[str]:
             p99 = percentile_ms(seen.answer_latencies, 0.99)
             lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
                          f"answers/s served, p99 {p99:.1f} ms")
-            print(lines[-1], flush=True)
+            print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
             return p99
 
         comparison = interleaved(
