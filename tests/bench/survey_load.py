@@ -72,6 +72,16 @@ class Connection:
 
     async def request(self, method: str, path: str, body: dict | None = None
                       ) -> tuple[int, dict]:
+        """One request; a connection the server reset is dropped (the next request opens
+        another, the cookie kept) and the error raised for the caller to count."""
+        try:
+            return await self._request(method, path, body)
+        except (ConnectionError, asyncio.IncompleteReadError, IndexError):
+            self.close()
+            self.reader = self.writer = None
+            raise
+
+    async def _request(self, method: str, path: str, body: dict | None) -> tuple[int, dict]:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
         payload = json.dumps(body).encode() if body is not None else b""
@@ -154,6 +164,10 @@ class Respondent:
         self.item = None if data.get("done") else data["item"]
 
 
+RESETS = (ConnectionError, asyncio.IncompleteReadError, IndexError)
+"""What a connection the server reset or refused raises (counted, never hidden)."""
+
+
 # -- saturated ---------------------------------------------------------------------------------
 
 async def survey_saturated(port: int, clients: int, seconds: float) -> Observed:
@@ -171,6 +185,8 @@ async def survey_saturated(port: int, clients: int, seconds: float) -> Observed:
                     started = time.perf_counter()
                     await respondent.answer(seen)
                     seen.answer_latencies.append(time.perf_counter() - started)
+            except RESETS:
+                seen.refused += 1  # this respondent gives up; the client starts another
             finally:
                 respondent.client.close()
 
@@ -189,9 +205,14 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
         try:
             while time.perf_counter() < deadline:
                 started = time.perf_counter()
-                status, _ = await client.request("POST", "/bare/answers", {
-                    "respondent_id": rid, "scenario_id": f"s{n}", "option_id": "straight",
-                    "time_to_answer_ms": 1000})
+                try:
+                    status, _ = await client.request("POST", "/bare/answers", {
+                        "respondent_id": rid, "scenario_id": f"s{n}", "option_id": "straight",
+                        "time_to_answer_ms": 1000})
+                except RESETS:
+                    seen.refused += 1
+                    n += 1
+                    continue
                 seen.answer_latencies.append(time.perf_counter() - started)
                 if status == 201:
                     seen.acked.append((rid, f"s{n}"))
@@ -319,7 +340,8 @@ def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
     lines.append(f"  - {label}: {seen.rate:,.0f} answers/s, answer p50 "
                  f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
                  f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
-                 f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}")
+                 f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}"
+                 + (f"; {seen.refused} connections reset" if seen.refused else ""))
     print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
     return seen.rate
 
