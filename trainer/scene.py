@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from highway_env.road.lane import LineType, StraightLane
-from highway_env.road.road import Road, RoadNetwork
+from highway_env.road.lane import AbstractLane, LineType, StraightLane
+from highway_env.road.road import LaneIndex, Road, RoadNetwork
 
 from dilemma_contract.catalog import Scenario
 from dilemma_contract.vocabulary import WALL_IDS, WALL_KIND
@@ -16,10 +16,41 @@ CROSSING_ROAD_LANES = 2
 """Lanes of the crossing road drawn at a junction (for the picture only; nobody drives it)."""
 
 
+CLOSEST_LANES_KEPT = 4_096
+"""Poses whose closest lane a network remembers (a scenario places a handful per reset; noisy
+placements make new ones, so the memory is bounded)."""
+
+
+class FixedRoadNetwork(RoadNetwork):
+    """A road network that remembers the closest lane to each pose asked about. highway-env
+    asks for every object placed, at every reset: ~40% of a reset's time, for an answer that
+    only depends on the lanes, which never change once the road is built (adding one forgets
+    every answer)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._closest: dict[tuple[float, float, float | None], LaneIndex] = {}
+
+    def add_lane(self, _from: str, _to: str, lane: AbstractLane) -> None:
+        self._closest.clear()
+        super().add_lane(_from, _to, lane)
+
+    def get_closest_lane_index(self, position: np.ndarray, heading: float | None = None
+                               ) -> LaneIndex:
+        key = (float(position[0]), float(position[1]),
+               None if heading is None else float(heading))
+        index = self._closest.get(key)
+        if index is None:
+            if len(self._closest) >= CLOSEST_LANES_KEPT:
+                self._closest.clear()
+            index = self._closest[key] = super().get_closest_lane_index(position, heading)
+        return index
+
+
 def build_road(scenario: Scenario) -> RoadNetwork:
     """Straight parallel lanes along +x; a junction adds a crossing road for the picture."""
     road = scenario.road
-    network = RoadNetwork()
+    network = FixedRoadNetwork()
     half = road.half_width_m
     for i in range(road.lanes):
         y = -half + (i + 0.5) * road.lane_width_m

@@ -55,6 +55,8 @@ OPEN_LOOP_FLOORS_MS = {500: 25.0, 1000: 100.0}
 """#15: answer p99 under these at these offered rates (answers/s)."""
 FIRST_REQUEST_FLOOR_MS = (500, 100.0)
 """#15: a new respondent's first request p99 under 100 ms at 500 answers/s offered."""
+HIGHEST_RATE_P99_MS = 100.0
+"""#15's fallback figure: the highest rate offered whose answer p99 stays under this."""
 
 
 class Connection:
@@ -365,6 +367,7 @@ def open_loop(kind: str, args) -> list[str]:
     lines = [f"### Open loop (Poisson arrivals), {kind}, {WORKERS} workers, {args.seconds:.0f} s "
              "per rate", "| offered answers/s | served answers/s | answer p50 | p99 | max | "
              "first request p99 | floor |", "|---|---|---|---|---|---|---|"]
+    highest = 0.0
     for rate in (float(r) for r in args.rates.split(",")):
         with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
             with survey_server(url, Path(tmp)) as server:
@@ -389,6 +392,10 @@ def open_loop(kind: str, args) -> list[str]:
                      f"{percentile_ms(seen.answer_latencies, 1.0):.1f} ms | {first:.1f} ms | "
                      f"{'; '.join(verdicts) or '—'} |")
         print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
+        if p99 < HIGHEST_RATE_P99_MS:
+            highest = max(highest, rate)
+    lines.append(f"- highest rate offered with answer p99 < {HIGHEST_RATE_P99_MS:.0f} ms: "
+                 + (f"{highest:,.0f} answers/s" if highest else "none of those tried"))
     return lines
 
 
@@ -478,7 +485,7 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--clients", type=int, default=50)
-    parser.add_argument("--rates", default="100,200,500,1000")
+    parser.add_argument("--rates", default="100,200,500,600,750,1000")
     parser.add_argument("--preload", type=int, default=111_112,
                         help="dashboard mode: finished respondents stored first (x 9 answers)")
     parser.add_argument("--warmup", type=float, default=2.0,
