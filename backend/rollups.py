@@ -2,7 +2,8 @@
 answer: their cost grows with the number of distinct choices and groups, not with the answers.
 
 A respondent's contribution is added in the transaction that sets their ``completed_at`` (with
-their last answer) and stored beside it as ``respondents.answer_pattern``; withdrawing deletes
+their last answer: on PostgreSQL that answer's one statement, ``finished_survey_sql``; on SQLite
+``apply``) and stored beside it as ``respondents.answer_pattern``; withdrawing deletes
 the respondent and subtracts that stored contribution in one transaction. So the totals are
 exact at every commit, with no staleness: what a finished survey adds, one rollback takes back.
 

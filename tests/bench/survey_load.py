@@ -13,7 +13,10 @@
   arrival is an answer of a respondent waiting for their next dilemma, or a new respondent when
   none is waiting; its latency counts from when it was due (so a server that falls behind is
   charged for the queue it builds, no coordinated omission). A new respondent's first request
-  (consent) is timed the same way.
+  (consent) is timed the same way. The bare insert takes the same arrivals (nine inserts per
+  simulated respondent, each on its own connection), alternating with the survey
+  ``--repeats`` times per rate: a tail both share is the machine's (its disk's flushes, a
+  neighbour), not the survey's.
 
 Lost and duplicated answers are counted in the database afterwards (acknowledged vs stored).
 
@@ -30,6 +33,7 @@ import math
 import os
 import random
 import secrets
+import statistics
 import sys
 import tempfile
 import time
@@ -166,8 +170,37 @@ class Respondent:
         self.item = None if data.get("done") else data["item"]
 
 
+BROKEN_RUN_RESETS = 0.01
+"""A saturated run with more resets than this share of its acknowledged answers is run again."""
 RESETS = (ConnectionError, asyncio.IncompleteReadError, IndexError)
 """What a connection the server reset or refused raises (counted, never hidden)."""
+
+
+class BareRespondent:
+    """The bare insert's stand-in for a respondent on its own keep-alive connection: nothing to
+    start, then as many single-row inserts as a survey has answers."""
+
+    ANSWERS = 9
+
+    def __init__(self, port: int) -> None:
+        self.client = Connection(port)
+        self.id = secrets.token_hex(16)
+        self.answered = 0
+        self.item: dict | None = {}
+
+    async def start(self) -> None:
+        """No request: the bare endpoint has no session (its first insert opens the
+        connection)."""
+
+    async def answer(self, seen: Observed) -> None:
+        scenario = f"s{self.answered}"
+        status, _ = await self.client.request("POST", "/bare/answers", {
+            "respondent_id": self.id, "scenario_id": scenario, "option_id": "straight",
+            "time_to_answer_ms": 1000})
+        if status == 201:
+            seen.acked.append((self.id, scenario))
+        self.answered += 1
+        self.item = {} if self.answered < self.ANSWERS else None
 
 
 # -- saturated ---------------------------------------------------------------------------------
@@ -231,11 +264,13 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
 # -- open loop ---------------------------------------------------------------------------------
 
 async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
-                           warmup_s: float = 0.0) -> Observed:
+                           warmup_s: float = 0.0, respondent_kind=None) -> Observed:
     """Poisson arrivals of answers at ``rate``/s; each goes to a waiting respondent, else to a
     new one (whose consent is its first request). The first ``warmup_s`` seconds run the same
     load unmeasured: a fresh server opens its connections and prepares its statements then,
-    once, which is not the steady state the figures describe."""
+    once, which is not the steady state the figures describe. ``respondent_kind``:
+    ``BareRespondent`` for the reference (default: the survey's ``Respondent``)."""
+    respondent_kind = respondent_kind or Respondent
     warm = Observed()
     seen = Observed()
     rng = random.Random(seed)
@@ -254,10 +289,11 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
         if waiting:
             respondent = waiting.pop()
         else:
-            respondent = Respondent(port)
+            respondent = respondent_kind(port)
             every.append(respondent)
             await respondent.start()
-            seen.start_latencies.append(time.perf_counter() - due)
+            if respondent_kind is Respondent:
+                seen.start_latencies.append(time.perf_counter() - due)
             if respondent.item is None:
                 return
         await respondent.answer(seen)
@@ -334,11 +370,18 @@ def lost_and_duplicated(url: str, table: str, seen: Observed) -> tuple[int, int]
 
 def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
              table: str, lines: list[str]) -> float:
-    """One fresh database and server, one load; a line of figures; its answers/s."""
-    with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
-        with server_for(url, Path(tmp)) as server:
-            seen = run(server.port)
-        lost, duplicated = lost_and_duplicated(url, table, seen)
+    """One fresh database and server, one load; a line of figures; its answers/s. A run whose
+    server reset more connections than ``BROKEN_RUN_RESETS`` of the answers it acknowledged
+    (a server that came up broken, seen once in many runs) is reported and run again, once."""
+    for attempt in range(2):
+        with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
+            with server_for(url, Path(tmp)) as server:
+                seen = run(server.port)
+            lost, duplicated = lost_and_duplicated(url, table, seen)
+        if attempt or seen.refused <= BROKEN_RUN_RESETS * len(seen.acked):
+            break
+        lines.append(f"  - {label}: run again, {seen.refused} connections reset against "
+                     f"{len(seen.acked)} answers acknowledged")
     lines.append(f"  - {label}: {seen.rate:,.0f} answers/s, answer p50 "
                  f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
                  f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
@@ -363,19 +406,45 @@ def saturated(kind: str, args) -> list[str]:
     return [comparison.report(SATURATED_FLOOR), "- runs in order:", *lines]
 
 
+def open_loop_once(kind: str, rate: float, args, bare: bool) -> Observed:
+    """One fresh database and server, one open-loop run; lost or duplicated answers fail it."""
+    server_for = (lambda url, _tmp: bare_server(url)) if bare else survey_server
+    with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
+        with server_for(url, Path(tmp)) as server:
+            seen = asyncio.run(survey_open_loop(
+                server.port, rate, args.seconds, seed=1, warmup_s=args.warmup,
+                respondent_kind=BareRespondent if bare else Respondent))
+        lost, duplicated = lost_and_duplicated(url, "bare_answers" if bare else "answers", seen)
+    if lost or duplicated:
+        raise AssertionError(f"open loop at {rate}/s: {lost} answers lost, {duplicated} "
+                             "duplicated")
+    return seen
+
+
+def _ms(values: list[float]) -> str:
+    return f"{statistics.median(values):.1f} ms ({min(values):.1f}-{max(values):.1f})"
+
+
 def open_loop(kind: str, args) -> list[str]:
+    """Each rate ``--repeats`` times, the survey and the bare insert alternately (each run on a
+    fresh database and server); the medians of the runs' p99s, their spread, and the ratio
+    of the medians. The floors are judged on the survey's median."""
     lines = [f"### Open loop (Poisson arrivals), {kind}, {WORKERS} workers, {args.seconds:.0f} s "
-             "per rate", "| offered answers/s | served answers/s | answer p50 | p99 | max | "
-             "first request p99 | floor |", "|---|---|---|---|---|---|---|"]
+             f"per run, {args.repeats} runs per rate and side, median (min-max) of the runs",
+             "| offered answers/s | served | answer p50 | p99 | bare insert p99 | p99 ratio "
+             "| first request p99 | floor |", "|---|---|---|---|---|---|---|---|"]
     highest = 0.0
     for rate in (float(r) for r in args.rates.split(",")):
-        with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
-            with survey_server(url, Path(tmp)) as server:
-                seen = asyncio.run(survey_open_loop(server.port, rate, args.seconds, seed=1,
-                                                    warmup_s=args.warmup))
-            lost, duplicated = lost_and_duplicated(url, "answers", seen)
-        p99 = percentile_ms(seen.answer_latencies, 0.99)
-        first = percentile_ms(seen.start_latencies, 0.99)
+        survey_runs: list[Observed] = []
+        bare_runs: list[Observed] = []
+        for repeat in range(args.repeats):
+            for bare in ((False, True) if repeat % 2 == 0 else (True, False)):
+                (bare_runs if bare else survey_runs).append(
+                    open_loop_once(kind, rate, args, bare))
+        p99s = [percentile_ms(r.answer_latencies, 0.99) for r in survey_runs]
+        bare_p99s = [percentile_ms(r.answer_latencies, 0.99) for r in bare_runs]
+        firsts = [percentile_ms(r.start_latencies, 0.99) for r in survey_runs]
+        p99, first = statistics.median(p99s), statistics.median(firsts)
         verdicts = []
         if rate in OPEN_LOOP_FLOORS_MS:
             verdicts.append(f"p99 < {OPEN_LOOP_FLOORS_MS[rate]:.0f} ms: "
@@ -383,18 +452,19 @@ def open_loop(kind: str, args) -> list[str]:
         if rate == FIRST_REQUEST_FLOOR_MS[0]:
             verdicts.append(f"first p99 < {FIRST_REQUEST_FLOOR_MS[1]:.0f} ms: "
                             f"{'met' if first < FIRST_REQUEST_FLOOR_MS[1] else 'NOT met'}")
-        if lost or duplicated:
-            verdicts.append(f"LOST {lost}, DUPLICATED {duplicated}")
-        if seen.refused:
-            verdicts.append(f"{seen.refused} arrivals' connections reset or refused")
-        lines.append(f"| {rate:,.0f} | {seen.rate:,.0f} | "
-                     f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms | {p99:.1f} ms | "
-                     f"{percentile_ms(seen.answer_latencies, 1.0):.1f} ms | {first:.1f} ms | "
+        refused = sum(r.refused for r in survey_runs)
+        if refused:
+            verdicts.append(f"{refused} arrivals' connections reset or refused")
+        lines.append(f"| {rate:,.0f} | {statistics.median(r.rate for r in survey_runs):,.0f} | "
+                     f"{_ms([percentile_ms(r.answer_latencies, 0.5) for r in survey_runs])} | "
+                     f"{_ms(p99s)} | {_ms(bare_p99s)} | "
+                     f"{p99 / statistics.median(bare_p99s):.2f}x | {_ms(firsts)} | "
                      f"{'; '.join(verdicts) or '—'} |")
         print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
         if p99 < HIGHEST_RATE_P99_MS:
             highest = max(highest, rate)
-    lines.append(f"- highest rate offered with answer p99 < {HIGHEST_RATE_P99_MS:.0f} ms: "
+    lines.append(f"- highest rate offered with the survey's median answer p99 < "
+                 f"{HIGHEST_RATE_P99_MS:.0f} ms: "
                  + (f"{highest:,.0f} answers/s" if highest else "none of those tried"))
     return lines
 
@@ -485,7 +555,9 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--clients", type=int, default=50)
-    parser.add_argument("--rates", default="100,200,500,600,750,1000")
+    parser.add_argument("--rates", default="100,500,750,1000")
+    parser.add_argument("--repeats", type=int, default=2,
+                        help="open mode: runs per rate and side (survey, bare insert)")
     parser.add_argument("--preload", type=int, default=111_112,
                         help="dashboard mode: finished respondents stored first (x 9 answers)")
     parser.add_argument("--warmup", type=float, default=2.0,
