@@ -48,7 +48,8 @@ COUNTRIES = ("DE", "CN", "US", "FR", "IN", "BR", "JP", "GB")
 
 def seed(schema: str, respondents: int) -> None:
     """Respondents and their answers in COPY's text format, streamed in chunks (ten million
-    lines never sit in memory at once); each finished survey carries its answer pattern."""
+    lines never sit in memory at once); each finished survey carries its answer pattern. Then
+    vacuumed and analysed, as autovacuum leaves a study's tables."""
     rng = random.Random(0)
     catalog = default_catalog()
     items = [*catalog, ATTENTION_ID]
@@ -88,7 +89,10 @@ def seed(schema: str, respondents: int) -> None:
             for start in tqdm(range(0, len(answers), CHUNK * 9), desc="answers COPY",
                               unit=" chunk", mininterval=2):
                 copy.write("".join(answers[start:start + CHUNK * 9]))
-        conn.execute("ANALYZE")
+        # the steady state a study reaches, not a bulk load's aftermath: autovacuum would
+        # otherwise start on the fresh rows while the bench measures
+        conn.execute("VACUUM (ANALYZE) respondents")
+        conn.execute("VACUUM (ANALYZE) answers")
 
 
 def timed(client: TestClient, path: str, repeats: int) -> list[float]:

@@ -480,13 +480,22 @@ POLLED_TOLERANCE = 1.2
 """#15: the survey's open-loop p99 at 300/s within 20% of itself while the dashboard polls."""
 
 
-async def dashboard_poller(port: int, every_s: float, stop: asyncio.Event,
-                           polls: list[float]) -> None:
-    """A researcher's page: log in, then fetch every panel every ``every_s`` seconds."""
+async def researcher_cookie(port: int) -> str:
+    """Log the bench's researcher in, once: a researcher logs in and then the page polls (the
+    password check, argon2 by design, is not part of polling)."""
     client = Connection(port, RESEARCHER_COOKIE)
     status, _ = await client.request("POST", "/api/auth/login",
                                      {"email": RESEARCHER[0], "password": RESEARCHER[1]})
+    client.close()
     assert status == 200, f"login: {status}"
+    return client.cookie
+
+
+async def dashboard_poller(port: int, cookie: str, every_s: float, stop: asyncio.Event,
+                           polls: list[float]) -> None:
+    """A researcher's page, logged in: fetch every panel every ``every_s`` seconds."""
+    client = Connection(port, RESEARCHER_COOKIE)
+    client.cookie = cookie
     while not stop.is_set():
         started = time.perf_counter()
         for path in DASHBOARD_PATHS:
@@ -498,10 +507,10 @@ async def dashboard_poller(port: int, every_s: float, stop: asyncio.Event,
     client.close()
 
 
-async def open_loop_polled(port: int, seconds: float, poll_s: float | None,
+async def open_loop_polled(port: int, cookie: str, seconds: float, poll_s: float | None,
                            polls: list[float]) -> Observed:
     stop = asyncio.Event()
-    poller = (asyncio.create_task(dashboard_poller(port, poll_s, stop, polls))
+    poller = (asyncio.create_task(dashboard_poller(port, cookie, poll_s, stop, polls))
               if poll_s else None)
     seen = await survey_open_loop(port, POLLED_RATE, seconds, seed=2)
     stop.set()
@@ -527,9 +536,11 @@ def dashboard_polling(kind: str, args) -> list[str]:
         settings = Settings(environment="test", database_url=url, data_dir=Path(tmp),
                             secret_key=secrets.token_hex(16))
         add_researcher(settings, *RESEARCHER)
+        cookie = asyncio.run(researcher_cookie(server.port))
 
         def run(poll_s: float | None) -> float:
-            seen = asyncio.run(open_loop_polled(server.port, args.seconds, poll_s, polls))
+            seen = asyncio.run(open_loop_polled(server.port, cookie, args.seconds, poll_s,
+                                                polls))
             p99 = percentile_ms(seen.answer_latencies, 0.99)
             lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
                          f"answers/s served, p99 {p99:.1f} ms")
