@@ -203,18 +203,20 @@ def group_report(session: Session, ex: Exclusions, data_dir: Path,
 
 def activity_report(session: Session) -> ActivityReport:
     """Completed surveys per hour, the completion funnel (everyone, no exclusions) and how many
-    panel ids more than one respondent used. What finished comes from the running totals; the
-    rest from the respondents alone (answers are probed only for the unfinished surveys, so the
-    cost follows the respondents, not the answers)."""
+    panel ids more than one respondent used. What finished comes from the running totals, and
+    every finished survey has consented, given tier 1 and answered; so only the unfinished
+    surveys are counted here, through the index on ``completed_at`` (their answers probed
+    through theirs): the cost follows the surveys left unfinished, not the respondents or the
+    answers (counting every respondent was the dashboard poll's one scan: 53 ms at 111,112
+    respondents, and it held up the survey's answers meanwhile)."""
     hours = rollups.completions_per_hour(session)
     timeline = [HourCount(hour=h, completed=n) for h, n in sorted(hours.items())]
-    consented, tier1 = session.execute(
-        select(func.count(), func.count(Respondent.tier1_at))).one()
-    unfinished_answering = session.scalar(select(func.count()).where(
-        Respondent.completed_at.is_(None),
-        exists().where(Answer.respondent_id == Respondent.id)))
+    unfinished, unfinished_tier1, unfinished_answering = session.execute(
+        select(func.count(), func.count(Respondent.tier1_at),
+               func.count().filter(exists().where(Answer.respondent_id == Respondent.id)))
+        .where(Respondent.completed_at.is_(None))).one()
     completed = rollups.people(session, require_attention=False).get("", 0)
-    funnel = Funnel(consented=consented, tier1=tier1,
+    funnel = Funnel(consented=completed + unfinished, tier1=completed + unfinished_tier1,
                     answered_one=completed + unfinished_answering, completed=completed,
                     passed_attention=rollups.people(session, require_attention=True).get("", 0))
     repeated = (select(Respondent.participant_id)

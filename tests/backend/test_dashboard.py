@@ -15,13 +15,18 @@ import zipfile
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import select
 
 from backend.analysis import MIN_EXPECTED_COUNT, MIN_RESPONDENTS_PER_GROUP, group_test
 from backend.importer import import_run
+from backend.models import Answer, Respondent
 from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
 from dilemma_contract.vocabulary import UNLISTED
 from tests.backend.helpers import (
+    TIER1,
+    answer_current,
+    complete,
     fake_run,
     respond_choosing,
     same_kind_pair,
@@ -409,3 +414,34 @@ def test_exports_carry_option_ids(split_study, app):
 
 def test_unknown_grain_is_refused(split_study, app):
     assert researcher(app).get("/api/agreement", params={"grain": "moon"}).status_code == 422
+
+
+def test_the_funnel_counts_every_stage_as_the_respondents_table_does(app, settings):
+    """The funnel counts only the unfinished surveys and takes the finished from the running
+    totals; at every stage (consented only, tier 1 given, answering, finished, withdrawn after
+    finishing) it equals a count over every respondent."""
+    add_researcher(settings, EMAIL, PASSWORD)
+    complete(TestClient(app))
+    complete(TestClient(app))
+    withdrawn = TestClient(app)
+    complete(withdrawn)
+    assert withdrawn.post("/api/session/withdraw").status_code == 200
+    start(TestClient(app))  # consented only
+    tier1_only = TestClient(app)
+    start(tier1_only)
+    assert tier1_only.post("/api/tier1", json=TIER1).status_code == 200
+    answering = TestClient(app)
+    start(answering)
+    assert answering.post("/api/tier1", json=TIER1).status_code == 200
+    answer_current(answering)
+    funnel = researcher(app).get("/api/agreement/activity").json()["funnel"]
+    with app.state.sessions() as session:
+        people = list(session.scalars(select(Respondent)))
+        answered = set(session.scalars(select(Answer.respondent_id)))
+    assert funnel == {
+        "consented": len(people), "tier1": sum(p.tier1_at is not None for p in people),
+        "answered_one": sum(p.id in answered for p in people),
+        "completed": sum(p.completed_at is not None for p in people),
+        "passed_attention": sum(bool(p.attention_passed) and p.completed_at is not None
+                                for p in people)}
+    assert funnel["consented"] == 5 and funnel["completed"] == 2
