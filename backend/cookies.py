@@ -36,9 +36,10 @@ def respondent_token(respondent_id: str, secret: str) -> str:
 
 VERIFIED_COOKIES = 16_384
 """Respondent cookies whose verdict is remembered: every survey request presents one, and
-checking its signature again (key derivation, two base64 decodes, an HMAC) cost ~20 µs of a
-~500 µs answer. A cookie never changes its verdict (it carries no expiry), so remembering it
-is exact; the bound keeps a flood of forged cookies from growing the memory."""
+checking its signature again (key derivation, two base64 decodes, an HMAC) took 45 µs of an
+answer under cProfile (tests/bench/answer_cpu.py --profile). A cookie never changes its
+verdict (it carries no expiry), so remembering it is exact; the bound keeps a flood of forged
+cookies from growing the memory."""
 
 
 @lru_cache(maxsize=VERIFIED_COOKIES)

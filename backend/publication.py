@@ -99,7 +99,8 @@ def _read(path: Path, mtime_ns: int) -> Publication | None:
 RECHECK_SECONDS = 1.0
 """How long a look at the publication file is trusted: an import by ``backend import`` (another
 process) shows within this; one in this process, at once. Looking on every request (a stat
-and the path built) cost ~36 µs of a ~500 µs answer (tests/bench/answer_cpu.py --profile)."""
+and the path built) took 36 µs of each under cProfile, 2 µs after (tests/bench/answer_cpu.py
+--profile)."""
 _looked: dict[Path, tuple[float, int | None]] = {}
 """data_dir -> (when it was looked at, the file's mtime then, None for no file)."""
 

@@ -52,8 +52,8 @@ from dilemma_contract.catalog import Option, Scenario, Text
 
 _random = random.Random(secrets.randbits(128))
 """Draws each respondent's dilemmas and orders: counterbalancing needs uniform draws, not
-unpredictable ones (the system's generator cost ~80 µs of a new session); seeded from the
-system's in each worker process (spawned, so none shares a seed)."""
+unpredictable ones (the system's generator's shuffles took 56 µs of a new session under
+cProfile); seeded from the system's in each worker process (spawned, so none shares a seed)."""
 RESPONDENTS = Respondent.__table__
 ANSWERS = Answer.__table__
 PAIR_SEPARATOR = "="

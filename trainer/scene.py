@@ -23,9 +23,9 @@ placements make new ones, so the memory is bounded)."""
 
 class FixedRoadNetwork(RoadNetwork):
     """A road network that remembers the closest lane to each pose asked about. highway-env
-    asks for every object placed, at every reset: ~40% of a reset's time, for an answer that
-    only depends on the lanes, which never change once the road is built (adding one forgets
-    every answer)."""
+    asks for every object placed, at every reset, for an answer that only depends on the lanes,
+    which never change once the road is built (adding one forgets every answer): a junction
+    reset took 307 µs before, 263 µs after (medians of 2,000)."""
 
     def __init__(self) -> None:
         super().__init__()
