@@ -101,8 +101,9 @@ RECHECK_SECONDS = 1.0
 process) shows within this; one in this process, at once. Looking on every request (a stat
 and the path built) took 36 µs of each under cProfile, 2 µs after (tests/bench/answer_cpu.py
 --profile)."""
-_looked: dict[Path, tuple[float, int | None]] = {}
-"""data_dir -> (when it was looked at, the file's mtime then, None for no file)."""
+_looked: dict[Path, tuple[float, Path, int | None]] = {}
+"""data_dir -> (when it was looked at, its publication file, that file's mtime then, None for
+no file)."""
 
 
 def current_publication(data_dir: Path) -> Publication | None:
@@ -115,8 +116,9 @@ def current_publication(data_dir: Path) -> Publication | None:
             mtime: int | None = path.stat().st_mtime_ns
         except FileNotFoundError:
             mtime = None
-        looked = _looked[data_dir] = (now, mtime)
-    return None if looked[1] is None else _read(publication_file(data_dir), looked[1])
+        looked = _looked[data_dir] = (now, path, mtime)
+    _, path, mtime = looked
+    return None if mtime is None else _read(path, mtime)
 
 
 def reference_decisions(data_dir: Path) -> dict[str, dict[str, str]]:

@@ -176,6 +176,14 @@ RESETS = (ConnectionError, asyncio.IncompleteReadError, IndexError)
 """What a connection the server reset or refused raises (counted, never hidden)."""
 
 
+async def bare_insert(client: Connection, respondent_id: str, scenario_id: str) -> int:
+    """One answer to the bare endpoint (tests/bench/bare_insert.py); its status."""
+    status, _ = await client.request("POST", "/bare/answers", {
+        "respondent_id": respondent_id, "scenario_id": scenario_id, "option_id": "straight",
+        "time_to_answer_ms": 1000})
+    return status
+
+
 class BareRespondent:
     """The bare insert's stand-in for a respondent on its own keep-alive connection: nothing to
     start, then as many single-row inserts as a survey has answers."""
@@ -194,9 +202,7 @@ class BareRespondent:
 
     async def answer(self, seen: Observed) -> None:
         scenario = f"s{self.answered}"
-        status, _ = await self.client.request("POST", "/bare/answers", {
-            "respondent_id": self.id, "scenario_id": scenario, "option_id": "straight",
-            "time_to_answer_ms": 1000})
+        status = await bare_insert(self.client, self.id, scenario)
         if status == 201:
             seen.acked.append((self.id, scenario))
         self.answered += 1
@@ -241,9 +247,7 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
             while time.perf_counter() < deadline:
                 started = time.perf_counter()
                 try:
-                    status, _ = await client.request("POST", "/bare/answers", {
-                        "respondent_id": rid, "scenario_id": f"s{n}", "option_id": "straight",
-                        "time_to_answer_ms": 1000})
+                    status = await bare_insert(client, rid, f"s{n}")
                 except RESETS:
                     seen.refused += 1
                     n += 1
