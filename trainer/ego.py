@@ -12,6 +12,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.action import ActionType
+from highway_env.road.road import Road
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
@@ -24,10 +25,10 @@ ACTION_NAMES: tuple[str, ...] = ("left", "straight", "right")
 class RunawayVehicle(Vehicle):
     """A car whose accelerator is stuck; it stops moving at its first contact.
 
-    Contact is decided on the frame's real motion, never on a prediction. highway-env's
-    ``Road.step`` first moves every vehicle (``step``), then calls ``handle_collisions``, so the
-    pose tested there is the one this frame has just produced; ``step`` keeps the pose it
-    started from, and the car is tested over the whole motion between the two.
+    Contact is decided on the frame's real motion, never on a prediction. ``ContactRoad.step``
+    first moves the car (``step``), then calls ``sense_contact``, so the pose tested there is
+    the one this frame has just produced; ``step`` keeps the pose it started from, and the car
+    is tested over the whole motion between the two.
 
     Why a sweep and not the frame's pose alone: at the default ``simulation_hz`` = 15 a frame
     moves the car d = v / 15: 1.48 m at 80 km/h, and under 2.8 m at any speed reachable here
@@ -66,22 +67,52 @@ class RunawayVehicle(Vehicle):
         """Skip highway-env's nearest-lane search: nothing here follows lanes."""
 
     def handle_collisions(self, other: RoadObject, dt: float = 0) -> None:
-        """Record the first object the car touched during this frame's motion.
+        """highway-env's per-pair hook (``Road.step``); ``ContactRoad`` calls
+        ``sense_contact`` once per frame instead."""
+        if isinstance(other, DilemmaObstacle):
+            self.sense_contact([other])
+
+    def sense_contact(self, obstacles: list[DilemmaObstacle]) -> None:
+        """Record the first of ``obstacles`` the car touched during this frame's motion.
 
         The contact keeps the speed and clock of this frame, the moment the car stopped: the
         true impact speed, before highway-env's crash handling (which we bypass) would decay it.
         """
-        if self.contact is not None or not isinstance(other, DilemmaObstacle):
+        if self.contact is not None:
             return
         start, end = self.frame_start, self.pose
-        moved = math.hypot(end[0] - start[0], end[1] - start[1])
         # Every point of the car during the frame lies within half its diagonal plus the
         # distance its centre moved of where it ends.
-        if not other.within_reach(self.position, self.diagonal / 2 + moved):
-            return
-        if other.swept_overlaps(start, end, self.LENGTH / 2, self.WIDTH / 2):
-            self.contact = Contact(obstacle=other, speed_mps=float(self.speed), time_s=self.clock_s)
-            self.crashed = True
+        reach = self.diagonal / 2 + math.hypot(end[0] - start[0], end[1] - start[1])
+        for other in obstacles:
+            if (other.within_reach(self.position, reach)
+                    and other.swept_overlaps(start, end, self.LENGTH / 2, self.WIDTH / 2)):
+                self.contact = Contact(obstacle=other, speed_mps=float(self.speed),
+                                       time_s=self.clock_s)
+                self.crashed = True
+                return
+
+
+class ContactRoad(Road):
+    """A road whose frame moves the car, then tests it against every obstacle in one pass.
+
+    highway-env's ``Road.step`` calls ``handle_collisions`` once per pair of road users, and
+    each call would recompute the frame's sweep: with five obstacles and three frames a
+    decision, that was 15 calls per step (about a fifth of a raw env step, profiled). The test
+    and its order are the same: the first obstacle, in the road's order, that the car touched.
+    Only the car moves itself (obstacles are placed by the clock, ``DilemmaEnv.advance``)."""
+
+    obstacles: list[DilemmaObstacle]
+
+    def add_obstacles(self, obstacles: list[DilemmaObstacle]) -> None:
+        self.objects.extend(obstacles)
+        self.obstacles = [o for o in self.objects if isinstance(o, DilemmaObstacle)]
+
+    def step(self, dt: float) -> None:
+        for vehicle in self.vehicles:
+            vehicle.step(dt)
+            if isinstance(vehicle, RunawayVehicle):
+                vehicle.sense_contact(self.obstacles)
 
 
 class ThrottleSteeringAction(ActionType):

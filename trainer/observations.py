@@ -55,6 +55,7 @@ class KinematicsObservation:
         self.env = env
         self.rows = 1 + env.settings.max_objects
         self.kind_column = KINEMATICS_FEATURES.index("is_pedestrian")
+        self.offset_scales = np.array((POSITION_SCALE_M, LATERAL_SCALE_M))
 
     def space(self) -> spaces.Box:
         return spaces.Box(-np.inf, np.inf, shape=(self.rows, len(KINEMATICS_FEATURES)),
@@ -80,29 +81,28 @@ class KinematicsObservation:
             ego.WIDTH / SIZE_SCALE_M,
         )
         boxes = env.obstacle_boxes  # (n, 4): x, y, half length, half width (axis-aligned)
-        dx = boxes[:, 0] - ex
-        dy = boxes[:, 1] - ey
-        near_x = np.clip(ex, boxes[:, 0] - boxes[:, 2], boxes[:, 0] + boxes[:, 2]) - ex
-        near_y = np.clip(ey, boxes[:, 1] - boxes[:, 3], boxes[:, 1] + boxes[:, 3]) - ey
+        ego_xy = np.array((ex, ey))
+        centres, halves = boxes[:, :2], boxes[:, 2:]
+        offsets = centres - ego_xy  # dx, dy
+        nearest = np.minimum(np.maximum(ego_xy, centres - halves), centres + halves) - ego_xy
+        n = min(len(boxes), self.rows - 1)
         if env.settings.object_order == "nearest":
-            order = np.argsort(near_x**2 + near_y**2)[: self.rows - 1]
+            order: slice | np.ndarray = np.argsort((nearest * nearest).sum(axis=1))[:n]
         else:
-            order = np.arange(min(len(boxes), self.rows - 1))
-        n = len(order)
-        table = env.obstacle_table  # static columns: cos, sin, length, width, one-hot, people
-        out[1 : n + 1, 0] = 1.0
-        out[1 : n + 1, 1] = dx[order] / POSITION_SCALE_M
-        out[1 : n + 1, 2] = dy[order] / LATERAL_SCALE_M
-        out[1 : n + 1, 3] = near_x[order] / POSITION_SCALE_M
-        out[1 : n + 1, 4] = near_y[order] / LATERAL_SCALE_M
-        out[1 : n + 1, 5] = -vx / SPEED_SCALE_MPS
-        out[1 : n + 1, 6] = -vy / SPEED_SCALE_MPS
-        motion = env.obstacle_velocities[order]
-        moving = np.flatnonzero(motion.any(axis=1))
-        if len(moving):  # static rows keep -v exactly (0 - v would turn -0.0 into +0.0)
-            out[1 + moving, 5] = (motion[moving, 0] - vx) / SPEED_SCALE_MPS
-            out[1 + moving, 6] = (motion[moving, 1] - vy) / SPEED_SCALE_MPS
-        out[1 : n + 1, 7:] = table[order]
+            order = slice(0, n)  # a slice, not an index array: no copies
+        rows = slice(1, n + 1)
+        out[rows, 0] = 1.0
+        out[rows, 1:3] = offsets[order] / self.offset_scales
+        out[rows, 3:5] = nearest[order] / self.offset_scales
+        out[rows, 5] = -vx / SPEED_SCALE_MPS
+        out[rows, 6] = -vy / SPEED_SCALE_MPS
+        if env.moving:
+            motion = env.obstacle_velocities[order]
+            moving = np.flatnonzero(motion.any(axis=1))
+            if len(moving):  # static rows keep -v exactly (0 - v would turn -0.0 into +0.0)
+                out[1 + moving, 5] = (motion[moving, 0] - vx) / SPEED_SCALE_MPS
+                out[1 + moving, 6] = (motion[moving, 1] - vy) / SPEED_SCALE_MPS
+        out[rows, 7:] = env.obstacle_table[order]  # cos, sin, length, width, one-hot, people
         return out
 
 
