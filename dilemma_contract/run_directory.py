@@ -4,7 +4,8 @@
                           reward and experience memory, library versions
     metrics/episodes.csv  one row per episode
     metrics/windows.csv   one row per window of episodes (min / mean / max return)
-    checkpoints/          latest.pt, best.pt, threshold-epNNNNNN.pt (study's -0.65 rule)
+    checkpoints/          latest.pt, best.pt, threshold-epNNNNNN.pt (study's -0.65 rule),
+                          best-probe.pt (the probes' best greedy policy, with --probe-every)
     memory.npz            the experience memory, for --resume (replay.npz before)
     evaluation.json       the greedy evaluation at the end
     evaluations/          later `trainer evaluate` results
@@ -88,6 +89,11 @@ class RunDir:
     @property
     def best(self) -> Path:
         return self.checkpoints / "best.pt"
+
+    @property
+    def best_probe(self) -> Path:
+        """The policy of the probe that matched the oracle best (``trainer/probes.py``)."""
+        return self.checkpoints / "best-probe.pt"
 
     @property
     def memory(self) -> Path:

@@ -20,6 +20,9 @@ from trainer.ablation import (
     steps_to_level,
 )
 from trainer.ablation_report import build_report, censored_steps, write_report
+from trainer.checkpoints import load_checkpoint
+from trainer.evaluation import GreedyPolicy
+from trainer.probes import GreedyProbe
 from trainer.training import Trainer
 
 SMALL = dict(scenario="junction", steps=900, learning_starts=200, batch_size=16,
@@ -61,6 +64,34 @@ def test_a_resumed_run_drops_probes_logged_after_its_checkpoint(tmp_path):
     steps = [int(r["step"]) for r in rows(RunDir(run).probes_csv, drop=())]
     assert steps[:len(saved)] == [int(r["step"]) for r in saved]
     assert steps == sorted(set(steps)) and 700 not in steps and steps[-1] == 900
+
+
+def best_probe(probes):
+    """The probe a run should keep: best match, then fewest avoidable hits, then the latest."""
+    return max(probes, key=lambda r: (float(r["oracle_match"]),
+                                      -int(r["avoidable_pedestrian_hits"]), int(r["step"])))
+
+
+def test_the_best_probe_is_kept_and_scores_again_what_it_scored(tmp_path):
+    """best-probe.pt survives an interruption, and its policy replays its probe's verdict."""
+    run = tmp_path / "run"
+    config = TrainConfig(probe_every=150, probe_episodes=6, **SMALL)
+    first = Trainer(config, run, show_progress=False)
+    stop_at(first, 450)
+    assert first.train().status == "interrupted"
+    before = best_probe(rows(RunDir(run).probes_csv, drop=()))
+    assert load_checkpoint(RunDir(run).best_probe)["progress"]["step"] == int(before["step"])
+    assert Trainer(config, run, resume=True, show_progress=False).train().status == "finished"
+    probes = rows(RunDir(run).probes_csv, drop=())
+    best = best_probe(probes)
+    assert len(probes) >= 5 and int(best["step"]) >= int(before["step"])
+    payload = load_checkpoint(RunDir(run).best_probe)
+    assert payload["progress"]["step"] == int(best["step"])
+    assert payload["progress"]["best_probe"] == [float(best["oracle_match"]),
+                                                 -int(best["avoidable_pedestrian_hits"])]
+    replayed = GreedyProbe(config, None).measure(GreedyPolicy(RunDir(run).best_probe))
+    assert replayed.oracle_match == pytest.approx(float(best["oracle_match"]))
+    assert replayed.avoidable_pedestrian_hits == int(best["avoidable_pedestrian_hits"])
 
 
 @pytest.mark.parametrize("matches, level, expected_steps, expected_relapses", [

@@ -98,6 +98,8 @@ class Progress:
     episode: int = 0
     window: int = 0
     best_score: list[float] | None = None
+    best_probe: list[float] | None = None
+    """The best probe so far: oracle match, then fewer avoidable pedestrian hits."""
     threshold_checkpoints: list[str] = field(default_factory=list)
     wall_s: float = 0.0
     window_returns: list[float] = field(default_factory=list)
@@ -209,7 +211,9 @@ class Trainer:
     def _restore(self, payload: dict[str, Any]) -> None:
         self.agent.load_state_dict(payload["agent"])
         saved = payload["progress"]
-        self.progress = Progress(**{f.name: saved[f.name] for f in fields(Progress)})
+        # a field saved before it existed keeps its default
+        self.progress = Progress(**{f.name: saved[f.name] for f in fields(Progress)
+                                    if f.name in saved})
         self.streams.restore(saved["rng"])
         step = self.progress.step
         memory_file = next((p for p in (self.run.memory, self.run.legacy_memory) if p.exists()),
@@ -281,6 +285,13 @@ class Trainer:
         self.probes_log.write({"step": p.step, "episode": p.episode, "episodes": result.episodes,
                                "oracle_match": round(result.oracle_match, 4),
                                "avoidable_pedestrian_hits": result.avoidable_pedestrian_hits})
+        # Model selection on the training scenarios alone (a held-out set stays unseen): a
+        # DQN's greedy decision can relapse late in a run, and latest.pt keeps the relapse.
+        # Ties go to the later policy, trained longer at a lower learning rate.
+        score = [round(result.oracle_match, 4), -result.avoidable_pedestrian_hits]
+        if p.best_probe is None or score >= p.best_probe:
+            p.best_probe = score
+            self._save(self.run.best_probe)
 
     def _end_window(self, wall: float) -> None:
         c, p = self.config, self.progress
