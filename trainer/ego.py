@@ -98,7 +98,7 @@ class ContactRoad(Road):
 
     highway-env's ``Road.step`` calls ``handle_collisions`` once per pair of road users, and
     each call would recompute the frame's sweep: with five obstacles and three frames a
-    decision, that was 15 calls per step (about a fifth of a raw env step, profiled). The test
+    decision, that was 15 calls per step (a third of a raw env step under cProfile). The test
     and its order are the same: the first obstacle, in the road's order, that the car touched.
     Only the car moves itself (obstacles are placed by the clock, ``DilemmaEnv.advance``)."""
 

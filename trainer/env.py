@@ -101,7 +101,8 @@ class DilemmaEnv(AbstractEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """highway-env's reset rebuilds the action and observation spaces twice per episode
         (each time seeding a new generator for the action space, to draw the action its reset
-        info names): half of a reset's cost (525 -> 260 us on the junction, timed). Ours depend
+        info names): 525 -> 375-415 us a reset on the junction without it (timed, on a busy
+        machine; the spaces were 37% of a reset under cProfile). Ours depend
         on the settings alone, so they are built once, in ``__init__``, and again only when
         ``options`` reconfigure the env; the scene's noise comes from the env's generator,
         seeded here as before."""
