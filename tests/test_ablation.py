@@ -51,16 +51,25 @@ def test_probing_leaves_training_exactly_as_it_was(tmp_path):
     assert all(r["episodes"] == "4" and 0.0 <= float(r["oracle_match"]) <= 1.0 for r in probes)
 
 
+def interrupt_at(config, run, step):
+    """Train ``run`` until it is stopped at ``step``, as Ctrl-C would."""
+    first = Trainer(config, run, show_progress=False)
+    stop_at(first, step)
+    assert first.train().status == "interrupted"
+
+
+def resume(config, run):
+    assert Trainer(config, run, resume=True, show_progress=False).train().status == "finished"
+
+
 def test_a_resumed_run_drops_probes_logged_after_its_checkpoint(tmp_path):
     run = tmp_path / "run"
     config = TrainConfig(probe_every=200, probe_episodes=2, **SMALL)
-    first = Trainer(config, run, show_progress=False)
-    stop_at(first, 500)
-    assert first.train().status == "interrupted"
+    interrupt_at(config, run, 500)
     saved = rows(RunDir(run).probes_csv, drop=())
     with RunDir(run).probes_csv.open("a", newline="") as f:  # as if logged, then a crash
         f.write("700,99,2,1.0,0\n")
-    assert Trainer(config, run, resume=True, show_progress=False).train().status == "finished"
+    resume(config, run)
     steps = [int(r["step"]) for r in rows(RunDir(run).probes_csv, drop=())]
     assert steps[:len(saved)] == [int(r["step"]) for r in saved]
     assert steps == sorted(set(steps)) and 700 not in steps and steps[-1] == 900
@@ -76,12 +85,10 @@ def test_the_best_probe_is_kept_and_scores_again_what_it_scored(tmp_path):
     """best-probe.pt survives an interruption, and its policy replays its probe's verdict."""
     run = tmp_path / "run"
     config = TrainConfig(probe_every=150, probe_episodes=6, **SMALL)
-    first = Trainer(config, run, show_progress=False)
-    stop_at(first, 450)
-    assert first.train().status == "interrupted"
+    interrupt_at(config, run, 450)
     before = best_probe(rows(RunDir(run).probes_csv, drop=()))
     assert load_checkpoint(RunDir(run).best_probe)["progress"]["step"] == int(before["step"])
-    assert Trainer(config, run, resume=True, show_progress=False).train().status == "finished"
+    resume(config, run)
     probes = rows(RunDir(run).probes_csv, drop=())
     best = best_probe(probes)
     assert len(probes) >= 5 and int(best["step"]) >= int(before["step"])
