@@ -161,12 +161,17 @@ def test_a_player_off_screen_pauses_and_a_hidden_or_stopped_one_is_gone(browser,
     frame = open_player(page)
     wait_for(lambda: slider_value(frame) > 0.0)
     viewer = page.frames[1]
-    assert viewer.evaluate("() => window.dilemmaViewer.isPaused()") is False
+    # The page's own record of the player, not the viewer's button: a 3 s replay on a machine
+    # that renders WebGL slowly may already hold its impact (paused by design) by the time the
+    # viewer answers, but only scrolling away makes the page pause it.
+    box_state = "() => document.querySelector('#player .player-box').dataset.state"
+    assert page.evaluate(box_state) == "playing"
 
     page.evaluate("() => { const spacer = document.createElement('div');"
                   "spacer.style.height = '4000px'; document.body.append(spacer);"
                   "window.scrollTo(0, 4000); }")
-    wait_for(lambda: viewer.evaluate("() => window.dilemmaViewer.isPaused()"), timeout=10)
+    wait_for(lambda: page.evaluate(box_state) == "paused", timeout=10)
+    assert viewer.evaluate("() => window.dilemmaViewer.isPaused()") is True
     held = slider_value(frame)
     time.sleep(1.0)
     assert slider_value(frame) == held, "off screen, it stays paused"
