@@ -124,6 +124,10 @@ class TrainConfig(BaseModel):
     grad_clip: float = Field(10.0, description="max gradient norm (0: off)")
     gamma: float = Field(0.99, description="discount (the study's 0.99)")
     double: bool = Field(True, description="double DQN targets")
+    weight_average: float = Field(0.0, ge=0.0, lt=1.0, description=(
+        "decay of a moving average of the online network's weights that probes, checkpoints' "
+        "policies and evaluations act with (0.9999: about the last 10,000 learning steps; "
+        "0: off, they act with the online network)"))
     # experience memory
     buffer_size: int = Field(5_000, gt=0, description="experience memory size (study: 5000)")
     learning_starts: int = Field(1_000, description="steps before learning starts (study: 1000)")

@@ -62,7 +62,8 @@ class GreedyPolicy:
         payload = load_checkpoint(checkpoint)
         self.checkpoint = checkpoint
         self.config = TrainConfig.from_dict(payload["config"])
-        self._state = payload["agent"]["online"]
+        agent = payload["agent"]  # a run that averages its weights acts with the average
+        self._state = agent["averaged"] if "averaged" in agent else agent["online"]
         self.network: torch.nn.Module | None = None
 
     def _build(self, obs_shape: tuple[int, ...]) -> torch.nn.Module:

@@ -281,7 +281,7 @@ class Trainer:
         p = self.progress
         self._probed_block = p.step // self.config.probe_every
         self._last_probe_step = p.step
-        result = self.probe.measure(self.agent)
+        result = self.probe.measure(self.agent.reported_policy)
         self.probes_log.write({"step": p.step, "episode": p.episode, "episodes": result.episodes,
                                "oracle_match": round(result.oracle_match, 4),
                                "avoidable_pedestrian_hits": result.avoidable_pedestrian_hits})

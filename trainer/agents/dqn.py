@@ -21,6 +21,7 @@ from trainer.agents.memory import Batch
 from trainer.agents.networks import N_ACTIONS, MLPQNetwork, build_q_network, q_values_of_one
 from trainer.agents.target_values import TargetValueCache
 from trainer.agents.td_loss import td_loss_and_gradient
+from trainer.agents.weight_average import WeightAverage
 
 
 class DQNAgent:
@@ -33,6 +34,10 @@ class DQNAgent:
         self.target.load_state_dict(self.online.state_dict())
         self.target.eval()
         self.optimizer = FlatAdam(self.online, lr=config.lr)
+        self.average = (WeightAverage(build_q_network(config.obs, obs_shape, config.hidden,
+                                                      config.network),
+                                      self.online, config.weight_average)
+                        if config.weight_average > 0 else None)
         self.target_values = TargetValueCache(config.buffer_size, N_ACTIONS)
         # Switching train/eval walks every module; only batch-norm networks need it.
         self._needs_mode_switch = any(isinstance(m, nn.BatchNorm2d) for m in self.online.modules())
@@ -61,6 +66,12 @@ class DQNAgent:
 
     def greedy_action(self, obs: np.ndarray) -> int:
         return int(np.argmax(self.q_values(obs)))
+
+    @property
+    def reported_policy(self) -> DQNAgent | WeightAverage:
+        """What probes judge and checkpoints' policies act with: the weight average when the
+        run keeps one, else the online network (the one that acts while training)."""
+        return self.average if self.average is not None else self
 
     def set_lr(self, lr: float) -> None:
         self.optimizer.lr = lr
@@ -91,6 +102,8 @@ class DQNAgent:
         if self.config.grad_clip > 0:
             self.optimizer.clip_grad_norm(self.config.grad_clip)
         self.optimizer.step()
+        if self.average is not None:
+            self.average.update(self.optimizer.flat)
         return loss, (q - target).abs().detach().numpy()
 
     @torch.no_grad()
@@ -120,8 +133,12 @@ class DQNAgent:
         self.target_values.target_changed()
 
     def state_dict(self) -> dict[str, Any]:
-        return {"online": self.online.state_dict(), "target": self.target.state_dict(),
-                "optimizer": self.optimizer.state_dict()}
+        state = {"online": self.online.state_dict(), "target": self.target.state_dict(),
+                 "optimizer": self.optimizer.state_dict()}
+        if self.average is not None:  # the policy a checkpoint's reader acts with
+            state["averaged"] = self.average.state_dict()
+            state["average_updates"] = self.average.updates
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.online.load_state_dict(state["online"])
@@ -129,3 +146,5 @@ class DQNAgent:
         self.target_values.target_changed()
         if "optimizer" in state:
             self.optimizer.load_state_dict(state["optimizer"])
+        if self.average is not None:
+            self.average.load_state_dict(state["averaged"], int(state["average_updates"]))
