@@ -30,6 +30,11 @@ ALGORITHM_DEFAULTS: dict[str, dict[str, str]] = {
 }
 """What each algorithm name switches on: its reward preset and its experience memory."""
 
+PolicyWeights = Literal["reported", "online"]
+POLICY_WEIGHTS: tuple[PolicyWeights, ...] = ("reported", "online")
+"""The weights a checkpoint's policy acts with: the ones its run reports (its weight average when
+trained with ``--weight-average``), or its online network's."""
+
 RGB = tuple[int, int, int]
 PALETTE: dict[str, RGB] = {
     "ego": (40, 200, 40),  # green: the car whose decision it is

@@ -73,8 +73,12 @@ def test_an_averaging_run_trains_as_without_and_reports_and_resumes_its_average(
     network = MLPQNetwork(obs.shape, averaged.hidden)
     network.load_state_dict(whole["averaged"])
     assert np.array_equal(policy.q_values(obs), q_values_of_one(network, obs))
+    online = GreedyPolicy(RunDir(whole_run).latest, weights="online")
     network.load_state_dict(whole["online"])
-    assert not np.allclose(policy.q_values(obs), q_values_of_one(network, obs))
+    assert (policy.weights, online.weights) == ("average", "online")
+    assert np.array_equal(online.q_values(obs), q_values_of_one(network, obs))
+    assert not np.allclose(policy.q_values(obs), online.q_values(obs))
+    assert GreedyPolicy(RunDir(plain_run).latest).weights == "online"  # it keeps no average
 
     # the probes judged the average: its best checkpoint replays the verdict it was kept for
     best = max(rows(RunDir(whole_run).probes_csv, drop=()),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from dilemma_contract.run_directory import RunDir
 from dilemma_contract.training_config import RESUMABLE_FIELDS, TrainConfig, read_config_file
-from dilemma_contract.vocabulary import LANGUAGES
+from dilemma_contract.vocabulary import LANGUAGES, POLICY_WEIGHTS
 from trainer.config_options import (
     add_config_options,
     config_from_args,
@@ -111,7 +111,8 @@ def cmd_evaluate_general(args: argparse.Namespace) -> int:
 
     report = evaluate_generalist(
         Path(args.run), args.scenarios, count=args.count, seed=args.seed,
-        checkpoint=args.checkpoint, catalog_episodes=args.catalog_episodes,
+        checkpoint=args.checkpoint, weights=args.weights,
+        catalog_episodes=args.catalog_episodes,
         study_dir=Path(args.specialists) if args.specialists else None,
         curve=not args.no_curve, show_progress=not args.quiet)
     json_path, markdown = write_report(report, Path(args.out))
@@ -268,6 +269,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default: 1000)")
     p.add_argument("--checkpoint", default="latest", help="latest, best, or a checkpoint's "
                                                          "name in RUN/checkpoints")
+    p.add_argument("--weights", choices=POLICY_WEIGHTS, default="reported",
+                   help="the weights that act: those the run reports (its weight average "
+                        "when trained with --weight-average) or its online network's")
     p.add_argument("--catalog-episodes", type=int, default=100,
                    help="noisy greedy episodes per hand-built scenario (0: nominal only)")
     p.add_argument("--specialists", metavar="STUDY_DIR",

@@ -23,7 +23,7 @@ from dilemma_contract.evaluation_file import Evaluation, ImpactSpeeds, OracleOut
 from dilemma_contract.files import write_json
 from dilemma_contract.run_directory import RunDir
 from dilemma_contract.training_config import TrainConfig
-from dilemma_contract.vocabulary import OUTCOMES, UNLISTED
+from dilemma_contract.vocabulary import OUTCOMES, UNLISTED, PolicyWeights
 from trainer.agents.networks import build_q_network, q_values_of_one
 from trainer.checkpoints import CheckpointError, load_checkpoint
 from trainer.env import DilemmaEnv
@@ -57,13 +57,16 @@ def resolve_checkpoint(path: Path) -> Path:
 class GreedyPolicy:
     """A Q-network from a checkpoint, acting greedily."""
 
-    def __init__(self, checkpoint: Path) -> None:
+    def __init__(self, checkpoint: Path, weights: PolicyWeights = "reported") -> None:
         torch.set_num_threads(1)
         payload = load_checkpoint(checkpoint)
         self.checkpoint = checkpoint
         self.config = TrainConfig.from_dict(payload["config"])
-        agent = payload["agent"]  # a run that averages its weights acts with the average
-        self._state = agent["averaged"] if "averaged" in agent else agent["online"]
+        agent = payload["agent"]
+        self.weights = "average" if weights == "reported" and "averaged" in agent else "online"
+        """Which weights act: a run that averages its weights reports the average
+        (``--weight-average``); ``weights="online"`` judges its online network instead."""
+        self._state = agent["averaged"] if self.weights == "average" else agent["online"]
         self.network: torch.nn.Module | None = None
 
     def _build(self, obs_shape: tuple[int, ...]) -> torch.nn.Module:

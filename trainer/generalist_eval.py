@@ -24,6 +24,7 @@ from tqdm import tqdm
 from dilemma_contract.catalog import Scenario, default_catalog
 from dilemma_contract.files import write_json, write_text
 from dilemma_contract.run_directory import RunDir
+from dilemma_contract.vocabulary import PolicyWeights
 from trainer.evaluation import (
     DEFAULT_ORACLE_PRESET,
     GreedyPolicy,
@@ -154,6 +155,7 @@ class GeneralistReport:
     version: int
     run: str
     checkpoint: str
+    weights: str
     algo: str
     training_set: str
     training_scenarios: int
@@ -178,14 +180,15 @@ def held_out_scenarios(spec: str, count: int, seed: int, pool: ScenarioPool,
 
 
 def evaluate_generalist(run: Path, held_out: str, count: int = 200, seed: int = 1000,
-                        checkpoint: str = "latest", catalog_episodes: int = 100,
+                        checkpoint: str = "latest", weights: PolicyWeights = "reported",
+                        catalog_episodes: int = 100,
                         study_dir: Path | None = None, curve: bool = True,
                         show_progress: bool = True) -> GeneralistReport:
     """The whole report of a generalist run (see the module's docstring)."""
     run = Path(run)
     path = resolve_checkpoint(run) if checkpoint == "latest" else run / "checkpoints" / \
         f"{checkpoint}.pt"
-    policy = GreedyPolicy(path)
+    policy = GreedyPolicy(path, weights)
     config = policy.config
     if not config.generalist:
         raise ValueError(f"{run}: not a generalist run (trained on {config.scenario} alone)")
@@ -199,6 +202,7 @@ def evaluate_generalist(run: Path, held_out: str, count: int = 200, seed: int = 
     status = RunDir(run).read_status()
     return GeneralistReport(
         format=REPORT_FORMAT, version=REPORT_VERSION, run=str(run), checkpoint=str(path),
+        weights=policy.weights,
         algo=config.algo, training_set=_set_name(config.scenarios, config.scenario_count,
                                                  config.scenario_seed),
         training_scenarios=len(pool.scenarios), steps_trained=int(status.get("step", 0)),
@@ -226,8 +230,8 @@ def report_markdown(report: GeneralistReport) -> str:
         f"# Generalist evaluation: {report.run}", "",
         f"{report.algo}, trained {report.steps_trained:,} steps in "
         f"{report.training_wall_s:.0f} s on {report.training_set} "
-        f"({report.training_scenarios} scenarios); checkpoint `{report.checkpoint}`; oracle "
-        f"preset `{report.oracle_preset}`.", "",
+        f"({report.training_scenarios} scenarios); checkpoint `{report.checkpoint}` "
+        f"({report.weights} weights); oracle preset `{report.oracle_preset}`.", "",
         "## Held-out scenarios (one nominal greedy episode each)", "",
         "| held-out set | scenarios | option-level oracle match [95% Wilson] | avoidable "
         "pedestrian hits [95% Wilson] |", "|---|---|---|---|",
