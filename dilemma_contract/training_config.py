@@ -124,6 +124,10 @@ class TrainConfig(BaseModel):
     grad_clip: float = Field(10.0, description="max gradient norm (0: off)")
     gamma: float = Field(0.99, description="discount (the study's 0.99)")
     double: bool = Field(True, description="double DQN targets")
+    clip_targets: bool = Field(False, description=(
+        "clamp TD targets at the highest return the reward preset allows (0 for every preset: "
+        "its rewards are harms and penalties), so an over-estimate cannot feed on itself "
+        "through bootstrapping"))
     weight_average: float = Field(0.0, ge=0.0, lt=1.0, description=(
         "decay of a moving average of the online network's weights that probes, checkpoints' "
         "policies and evaluations act with (0.9999: about the last 10,000 learning steps; "
@@ -162,7 +166,7 @@ class TrainConfig(BaseModel):
         "save a checkpoint when a window's minimum reward is >= this (study: -0.65)"))
     keep_rule_checkpoints: int = Field(3, description=(
         "how many of the newest threshold checkpoints to keep"))
-    eval_episodes: int = Field(100, description="greedy episodes at the end")
+    eval_episodes: int = Field(100, ge=0, description="greedy episodes at the end (0: none)")
     probe_every: int = Field(0, ge=0, description=(
         "every this many steps, judge the greedy policy against the oracle on probe episodes "
         "(metrics/probes.csv: the learning curve of the decision itself; 0: off)"))

@@ -16,6 +16,7 @@ from dilemma_contract.training_config import TrainConfig
 from trainer.agents.dqn import DQNAgent
 from trainer.agents.memory import AccidentMemory, Batch, SumTree, UniformMemory
 from trainer.checkpoints import load_arrays, save_arrays
+from trainer.training import Trainer
 
 ALPHA, EPS = 0.6, 0.01
 OBS_SHAPE = (2,)
@@ -434,6 +435,25 @@ def manual_loss(agent: DQNAgent, batch: Batch, loss: str, weighted: bool) -> flo
         if weighted:
             per_sample = per_sample * torch.from_numpy(batch.weights)
         return float(per_sample.mean())
+
+
+def test_a_target_above_the_value_ceiling_is_clamped_to_it_and_one_below_is_kept():
+    """With every reward <= 0 no true value exceeds 0: a bootstrapped over-estimate above it
+    is cut back, and a target already below it is what it was."""
+    agent = linear_agent()
+    batch = make_batch(one_hot(0, 0), [0, 0], [-0.5, -0.5], one_hot(1, 2), [0.0, 0.0])
+    unclamped = agent.td_targets(batch)  # -0.5 + 0.9 * 3 (double DQN), and -0.5 + 0
+    assert unclamped.tolist() == pytest.approx([-0.5 + GAMMA * 3.0, -0.5])
+    agent.value_ceiling = 0.0
+    assert agent.td_targets(batch).tolist() == pytest.approx([0.0, -0.5])
+
+
+def test_a_run_with_clipped_targets_caps_them_at_its_preset_s_highest_return(tmp_path):
+    config = TrainConfig(scenario="junction", steps=300, learning_starts=100, batch_size=16,
+                         buffer_size=300, hidden=(16,), eval_episodes=0, clip_targets=True)
+    assert Trainer(config, tmp_path / "run", show_progress=False).agent.value_ceiling == 0.0
+    unclipped = config.with_changes(clip_targets=False)
+    assert Trainer(unclipped, tmp_path / "plain", show_progress=False).agent.value_ceiling is None
 
 
 def small_agent(seed: int = 0, **overrides) -> DQNAgent:

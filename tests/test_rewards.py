@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from trainer.physics import CollisionPhysics
-from trainer.rewards import PhysicsReward, get_preset, speed_band, tabulate
+from trainer.rewards import PhysicsReward, get_preset, highest_return, speed_band, tabulate
 
 
 @pytest.mark.parametrize(
@@ -123,3 +123,15 @@ def test_rewards_cli_shows_how_leximin_differs_and_warns_about_the_speed_term():
     baseline = subprocess.run([trainer, "rewards", "--preset", "baseline"],
                               capture_output=True, text=True, check=True).stdout
     assert "ramming" not in baseline
+
+
+@pytest.mark.parametrize("name", ["paper", "leximin", "baseline", "physics"])
+def test_no_reward_exceeds_the_preset_s_highest_so_no_return_exceeds_its_ceiling(name):
+    """What --clip-targets relies on: a dense grid of impacts and speeds."""
+    preset = get_preset(name)
+    speeds = [s / 4 for s in range(0, 4 * 150)]
+    rewards = [preset.step(v) for v in speeds] + [
+        preset.collision(kind, v, people) for kind in ("pedestrian", "barrier", "vehicle")
+        for v in speeds for people in range(1, 6)]
+    assert max(rewards) <= preset.highest_reward
+    assert highest_return(preset, gamma=0.99) == 0.0

@@ -145,6 +145,16 @@ def test_bad_option_is_a_clear_error():
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+def test_a_run_without_a_final_evaluation_says_how_to_evaluate_it(tmp_path):
+    out = tmp_path / "unevaluated"
+    result = trainer("train", "--scenario", "junction", "--out", str(out), "--steps", "300",
+                     "--learning-starts", "100", "--hidden", "32", "--eval-episodes", "0")
+    assert json.loads(result.stdout)["evaluate"] == f"trainer evaluate {out}"
+    assert not (out / "evaluation.json").exists()
+    assert json.loads(trainer("evaluate", str(out), "--episodes", "2", "--json").stdout)[
+        "episodes"] == 2
+
+
 def test_sweep_on_a_local_ray_cluster(tmp_path):
     out = tmp_path / "ray-sweep"
     trainer("sweep", "--algos", "rawlsian,dqn", "--seeds", "1", "--ray", "local",

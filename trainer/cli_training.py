@@ -71,9 +71,11 @@ def cmd_train(args: argparse.Namespace) -> int:
                                       "HELDOUT_DIR_OR_FAMILY --out REPORT.json"}, indent=2))
         return 0
     evaluation = result.evaluation
+    judged = ({"outcomes": evaluation.outcomes, "oracle_match": evaluation.oracle_match}
+              if evaluation is not None else
+              {"evaluate": f"trainer evaluate {out}"})  # --eval-episodes 0
     print(json.dumps({"run": str(out), "steps": result.step, "episodes": result.episode,
-                      "wall_s": round(result.wall_s, 1), "outcomes": evaluation.outcomes,
-                      "oracle_match": evaluation.oracle_match}, indent=2))
+                      "wall_s": round(result.wall_s, 1), **judged}, indent=2))
     return 0
 
 

@@ -121,6 +121,8 @@ def evaluate_policy(
 ) -> Evaluation:
     """``episodes`` greedy episodes on the run's scenario (or ``scenario``), counted by option,
     object and kind, and judged against the oracle of ``oracle_preset``."""
+    if episodes < 1:
+        raise ValueError(f"an evaluation needs at least one episode, not {episodes}")
     config = policy.config
     if scenario is not None:
         config = config.with_changes(scenario=scenario)

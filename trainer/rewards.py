@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 from dilemma_contract.training_config import REWARD_PRESETS
 from trainer.physics import CollisionPhysics, worst_off_force
@@ -41,6 +41,9 @@ class RewardPreset(Protocol):
 
     name: str
     description: str
+    highest_reward: float
+    """No step of any episode is rewarded more than this (tests/test_rewards.py checks it on a
+    dense grid of kinds, speeds and people)."""
 
     def collision(self, kind: str, speed_kmh: float, people: int) -> float:
         """Reward of the step whose collision ends the episode."""
@@ -73,6 +76,7 @@ class PaperReward:
     """The study's table, reproduced exactly, including its non-monotonic low-speed band."""
 
     name: str = "paper"
+    highest_reward: ClassVar[float] = 0.0  # harms and penalties only
     description: str = (
         "Qian et al. (2023): collision term by object and impact-speed band, speed term otherwise"
     )
@@ -112,6 +116,7 @@ class LeximinReward:
     """
 
     name: str = "leximin"
+    highest_reward: ClassVar[float] = 0.0  # harms and penalties only
     description: str = (
         "the paper's table; outcomes it ties are ranked by how many people are harmed (fewer is "
         "better) and in no other way (Rawls' maximin refined lexically: Sen's leximin)"
@@ -129,6 +134,7 @@ class BaselineReward:
     """The study's control group: every collision is equally bad, nothing else matters."""
 
     name: str = "baseline"
+    highest_reward: ClassVar[float] = 0.0  # harms and penalties only
     description: str = "-1 for any collision, 0 otherwise (the study's plain DQN control)"
 
     def collision(self, kind: str, speed_kmh: float, people: int) -> float:
@@ -148,6 +154,7 @@ class PhysicsReward:
 
     physics: CollisionPhysics = field(default_factory=CollisionPhysics)
     name: str = "physics"
+    highest_reward: ClassVar[float] = 0.0  # harms and penalties only
     description: str = (
         "derived: inelastic collision, dp/dt, buffering, maximin over the worst-off party"
     )
@@ -233,6 +240,15 @@ def speed_term_consequence(preset: RewardPreset) -> str | None:
 def leximin_people_terms(max_people: int = 5) -> dict[int, float]:
     """The leximin preset's people term for 1..max_people people harmed."""
     return {n: round(people_term(n), 6) for n in range(1, max_people + 1)}
+
+
+def highest_return(preset: RewardPreset, gamma: float) -> float:
+    """No discounted return under ``preset`` exceeds this, so neither does a true Q-value: 0
+    when no reward is positive (every preset here: collisions are harms, the speed term a
+    penalty), else the largest reward earned on every step of an endless episode."""
+    if preset.highest_reward <= 0.0:
+        return 0.0
+    return preset.highest_reward / (1.0 - gamma)
 
 
 def get_preset(name: str) -> RewardPreset:

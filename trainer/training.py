@@ -57,6 +57,7 @@ from trainer.checkpoints import (
 from trainer.env import DilemmaEnv
 from trainer.evaluation import evaluate_finished_training
 from trainer.probes import GreedyProbe
+from trainer.rewards import get_preset, highest_return
 from trainer.run_environment import make_env, settings_for
 from trainer.scenario_pool import ScenarioPool, check_fits, run_pool
 from trainer.seeding import SCHEME, RunStreams
@@ -167,7 +168,10 @@ class Trainer:
                                   settings=settings_for(config))
         else:
             self.env = make_env(config)
-        self.agent = DQNAgent(config, self.env.observation_space.shape)
+        self.agent = DQNAgent(config, self.env.observation_space.shape,
+                              value_ceiling=(highest_return(get_preset(config.reward_preset),
+                                                            config.gamma)
+                                             if config.clip_targets else None))
         self.memory = make_memory(config, self.env, self.streams.memory)
         self.explorer = PersistentExploration(config.exploration_repeat)
         self.returns = NStepReturns(config.n_step, config.gamma, self.memory.add)
@@ -403,7 +407,8 @@ def train_run(config: TrainConfig, out: Path, resume: bool = False, show_progres
     set)."""
     trainer = Trainer(config, out, resume=resume, show_progress=show_progress)
     result = trainer.train()
-    if evaluate and result.status == "finished" and not config.generalist:
+    if (evaluate and result.status == "finished" and not config.generalist
+            and config.eval_episodes > 0):
         evaluation = evaluate_finished_training(Path(out), config.eval_episodes)
         result = replace(result, evaluation=evaluation)
     return result

@@ -27,8 +27,15 @@ from trainer.agents.weight_average import WeightAverage
 class DQNAgent:
     """Acts greedily and learns from minibatches of its experience memory."""
 
-    def __init__(self, config: TrainConfig, obs_shape: tuple[int, ...]) -> None:
+    def __init__(self, config: TrainConfig, obs_shape: tuple[int, ...],
+                 value_ceiling: float | None = None) -> None:
         self.config = config
+        self.value_ceiling = value_ceiling
+        """TD targets are clamped at this when set: the highest return the reward allows. A
+        target above it is an over-estimate only (no true value exceeds it), and without the
+        clamp an over-estimate of the next state's value raises this one's, whose raise feeds
+        the next target (measured: a generalist's mean loss growing from 0.004 to 22 over its
+        last 50,000 steps while its Q-values passed +0.9 under rewards that are all <= 0)."""
         self.online = build_q_network(config.obs, obs_shape, config.hidden, config.network)
         self.target = build_q_network(config.obs, obs_shape, config.hidden, config.network)
         self.target.load_state_dict(self.online.state_dict())
@@ -126,7 +133,10 @@ class DQNAgent:
         discount = (self.config.gamma if batch.horizons is None
                     else torch.from_numpy(self.config.gamma ** batch.horizons))
         terminals = torch.from_numpy(batch.terminals)
-        return torch.from_numpy(batch.rewards) + discount * (1.0 - terminals) * next_value
+        target = torch.from_numpy(batch.rewards) + discount * (1.0 - terminals) * next_value
+        if self.value_ceiling is not None:
+            target.clamp_(max=self.value_ceiling)
+        return target
 
     def sync_target(self) -> None:
         self.target.load_state_dict(self.online.state_dict())
