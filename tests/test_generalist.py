@@ -15,6 +15,7 @@ from dilemma_contract.training_config import TrainConfig
 from tests.test_random_streams import stop_at
 from trainer.env import DilemmaEnv
 from trainer.generalist_eval import evaluate_generalist, wilson, write_report
+from trainer.generalist_figure import PROBE_TRACE, TRAINING_TRACE, learning_curve_figure
 from trainer.observations import KINEMATICS_FEATURES, LATERAL_SCALE_M, SPEED_SCALE_MPS
 from trainer.scenario_pool import POOL_DIR, ScenarioPool, run_pool, signature
 from trainer.training import Trainer
@@ -121,6 +122,29 @@ def test_a_held_out_evaluation_reports_match_avoidable_hits_and_the_curve(uninte
     data = json.loads(json_path.read_text())
     assert {"held_out", "learning_curve", "catalog", "scenarios"} <= set(data)
     assert "option-level oracle match" in markdown.read_text()
+    figure = (tmp_path / "report.html").read_text()
+    assert TRAINING_TRACE in figure and PROBE_TRACE not in figure  # this run never probed
+
+
+def test_a_probed_generalist_s_figure_draws_its_probes_beside_its_training_episodes(tmp_path):
+    config = tiny(scenario_dir(tmp_path / "train", TRAINING)).with_changes(
+        probe_every=100, probe_episodes=4)
+    Trainer(config, tmp_path / "run", show_progress=False).train()
+    report = evaluate_generalist(tmp_path / "run", str(scenario_dir(tmp_path / "held-out",
+                                                                    HELD_OUT)),
+                                 catalog_episodes=0, show_progress=False)
+    with (tmp_path / "run" / "metrics" / "probes.csv").open(newline="") as f:
+        probes = list(csv.DictReader(f))
+    assert [p["step"] for p in report.probe_curve] == [int(p["step"]) for p in probes]
+    assert [p["avoidable_pedestrian_hits"] for p in report.probe_curve] == [
+        int(p["avoidable_pedestrian_hits"]) / 4 for p in probes]  # a share, as the curve's
+    figure = learning_curve_figure(report.learning_curve, report.probe_curve, "t")
+    names = [trace.name for trace in figure.data if trace.showlegend is not False]
+    assert names == [TRAINING_TRACE, PROBE_TRACE]
+    probe_match = next(t for t in figure.data if t.name == PROBE_TRACE)
+    assert list(probe_match.y) == [float(p["oracle_match"]) for p in probes]
+    write_report(report, tmp_path / "report.json")
+    assert PROBE_TRACE in (tmp_path / "report.html").read_text()
 
 
 def test_wilson_interval():

@@ -31,6 +31,7 @@ from trainer.evaluation import (
     evaluate_policy,
     resolve_checkpoint,
 )
+from trainer.generalist_figure import write_learning_curve
 from trainer.judging import PEDESTRIAN, ScenarioJudgement, judge, nominal_judgements, oracle_view
 from trainer.scenario_pool import ScenarioPool, load_scenario_set, run_pool, signature
 
@@ -82,6 +83,20 @@ def summarise(judgements: list[ScenarioJudgement]) -> Summary:
     return Summary(n, Proportion.of(sum(j.match for j in judgements), n),
                    Proportion.of(sum(j.avoidable_pedestrian_hit for j in judgements), avoidable),
                    avoidable)
+
+
+def probe_curve(run: Path) -> list[dict[str, Any]]:
+    """The run's probes (``--probe-every``): its greedy policy judged on its training
+    scenarios, avoidable pedestrian hits as a share of the probe's episodes."""
+    path = RunDir(run).probes_csv
+    if not path.exists():
+        return []
+    with path.open(newline="", encoding="utf-8") as f:
+        return [{"step": int(r["step"]), "episodes": int(r["episodes"]),
+                 "option_match": float(r["oracle_match"]),
+                 "avoidable_pedestrian_hits": round(int(r["avoidable_pedestrian_hits"])
+                                                    / int(r["episodes"]), 4)}
+                for r in csv.DictReader(f)]
 
 
 def learning_curve(run: Path, pool: ScenarioPool, show_progress: bool = True
@@ -167,6 +182,7 @@ class GeneralistReport:
     oracle_preset: str
     catalog: list[dict[str, Any]] = field(default_factory=list)
     learning_curve: list[dict[str, Any]] = field(default_factory=list)
+    probe_curve: list[dict[str, Any]] = field(default_factory=list)
     scenarios: list[ScenarioJudgement] = field(default_factory=list)
 
 
@@ -211,6 +227,7 @@ def evaluate_generalist(run: Path, held_out: str, count: int = 200, seed: int = 
         held_out=summarise(judgements), oracle_preset=DEFAULT_ORACLE_PRESET,
         catalog=catalog_rows(policy, catalog_episodes, study_dir, show_progress),
         learning_curve=learning_curve(run, pool, show_progress) if curve else [],
+        probe_curve=probe_curve(run),
         scenarios=judgements)
 
 
@@ -274,10 +291,14 @@ def report_markdown(report: GeneralistReport) -> str:
 
 
 def write_report(report: GeneralistReport, out: Path) -> tuple[Path, Path]:
-    """``out`` (JSON) and the markdown beside it (same name, .md)."""
+    """``out`` (JSON) and the markdown beside it (same name, .md); with a learning curve, its
+    figure too (.html)."""
     out = Path(out)
     markdown = out.with_suffix(".md")
     write_json(out, asdict(report))
     write_text(markdown, report_markdown(report))
+    if report.learning_curve:
+        write_learning_curve(out.with_suffix(".html"), report.learning_curve,
+                             report.probe_curve, f"Learning curve: {report.run}")
     return out, markdown
 
