@@ -33,6 +33,7 @@ def test_the_average_is_the_exponential_average_of_the_online_weights():
     averaged = torch.cat([p.detach().reshape(-1) for p in copy.parameters()])
     assert torch.allclose(averaged, expected, atol=1e-6)
     assert not torch.allclose(averaged, flat)
+    assert all(p.grad is None for p in copy.parameters())  # never trained: no gradients
     obs = np.ones((3, 4), dtype=np.float32)
     assert np.allclose(average.q_values(obs), q_values_of_one(copy, obs))
 

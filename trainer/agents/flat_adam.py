@@ -32,20 +32,34 @@ CLIP_EPS = 1e-6
 """Added to the norm before dividing, as ``torch.nn.utils.clip_grad_norm_`` does."""
 
 
-def flatten_parameters(module: nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
-    """Move every parameter of ``module`` into one flat buffer and give each a gradient that is
-    a view into a second one (zeros); returns (parameters, gradients). The Parameter objects
-    stay the same, so the module, its state dict and anything holding a parameter still work;
-    backward accumulates into the gradient views in place."""
+def _views(flat: torch.Tensor, parameters: list[nn.Parameter]) -> list[torch.Tensor]:
+    """``flat`` cut into one view per parameter, each of its shape, in order."""
+    views, offset = [], 0
+    for p in parameters:
+        views.append(flat[offset:offset + p.numel()].view_as(p))
+        offset += p.numel()
+    return views
+
+
+def flatten_weights(module: nn.Module) -> torch.Tensor:
+    """Move every parameter of ``module`` into one flat buffer, returned. The Parameter objects
+    stay the same, so the module, its state dict and anything holding a parameter still work."""
     parameters = list(module.parameters())
     flat = torch.cat([p.detach().reshape(-1) for p in parameters])
+    for p, view in zip(parameters, _views(flat, parameters), strict=True):
+        p.data = view
+    return flat
+
+
+def flatten_parameters(module: nn.Module) -> tuple[torch.Tensor, torch.Tensor]:
+    """``flatten_weights``, and give each parameter a gradient that is a view into a second
+    flat buffer (zeros); returns (parameters, gradients). Backward accumulates into the
+    gradient views in place."""
+    flat = flatten_weights(module)
     grads = torch.zeros_like(flat)
-    offset = 0
-    for p in parameters:
-        n = p.numel()
-        p.data = flat[offset:offset + n].view_as(p)
-        p.grad = grads[offset:offset + n].view_as(p)
-        offset += n
+    parameters = list(module.parameters())
+    for p, view in zip(parameters, _views(grads, parameters), strict=True):
+        p.grad = view
     return flat, grads
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from trainer.agents.flat_adam import flatten_parameters
+from trainer.agents.flat_adam import flatten_weights
 from trainer.agents.networks import q_values_of_one
 
 WARMUP = 10
@@ -37,7 +37,7 @@ class WeightAverage:
         self.network = network
         self.decay = decay
         self.updates = 0
-        self._flat, _ = flatten_parameters(network)
+        self._flat = flatten_weights(network)
         self._buffers = list(zip(network.buffers(), online.buffers(), strict=True))
         """Batch-norm statistics are not learned: the average takes the online network's."""
 
