@@ -113,6 +113,17 @@ def test_plan_reuses_evaluates_resumes_or_restarts(finished, tmp_path):
     assert plan_run(TINY, broken)[0] == "restart"
 
 
+def test_a_run_trained_without_an_evaluation_is_reused_without_one(tmp_path):
+    config = tiny(eval_episodes=0)
+    first = ensure_run(config, tmp_path / "run", show_progress=False)
+    assert first.action == "start" and first.result.evaluation is None
+    assert not RunDir(tmp_path / "run").evaluation.exists()
+    again = ensure_run(config, tmp_path / "run", show_progress=False)
+    assert (again.action, again.result.evaluation) == ("reuse", None)
+    evaluated = ensure_run(tiny(eval_episodes=2), tmp_path / "run", show_progress=False)
+    assert evaluated.action == "evaluate" and evaluated.result.evaluation.episodes == 2
+
+
 def test_a_directory_with_files_no_run_writes_is_never_cleared(tmp_path):
     (tmp_path / "metrics").mkdir()
     (tmp_path / "notes.txt").write_text("mine")

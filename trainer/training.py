@@ -423,7 +423,8 @@ def plan_run(config: TrainConfig, out: Path) -> tuple[RunAction, str]:
     """What ``ensure_run`` will do with the directory ``out`` for ``config``, and why:
 
     - ``start``: absent or empty;
-    - ``reuse``: finished with this config and budget, and evaluated with this many episodes;
+    - ``reuse``: finished with this config and budget, and evaluated with this many episodes
+      (or with none asked for: ``eval_episodes`` 0);
     - ``evaluate``: the same, but its evaluation.json is missing or of another size;
     - ``resume``: otherwise, when checkpoints/latest.pt can continue as ``config``;
     - ``restart``: otherwise; the directory is cleared first.
@@ -442,6 +443,8 @@ def plan_run(config: TrainConfig, out: Path) -> tuple[RunAction, str]:
     finished = (status.get("status") == "finished" and status.get("step") == config.steps
                 and saved is not None and not config_changes(saved, config, ("eval_episodes",)))
     if finished:
+        if config.eval_episodes == 0:
+            return "reuse", "finished (no evaluation asked for)"
         try:
             evaluation = read_evaluation(run.evaluation)
         except (FileNotFoundError, ValueError):
@@ -476,7 +479,8 @@ def ensure_run(config: TrainConfig, out: Path, show_progress: bool = True) -> En
     if action in ("reuse", "evaluate"):
         status = RunDir(out).read_status()
         evaluation = (evaluate_finished_training(out, config.eval_episodes)
-                      if action == "evaluate" else read_evaluation(RunDir(out).evaluation))
+                      if action == "evaluate" else
+                      read_evaluation(RunDir(out).evaluation) if config.eval_episodes else None)
         result = TrainingResult("finished", status["step"], status.get("episode", 0),
                                 status.get("wall_s", 0.0), evaluation=evaluation)
     else:
