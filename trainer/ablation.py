@@ -35,12 +35,12 @@ from tqdm import tqdm
 
 from dilemma_contract.catalog import Scenario, get_scenario, load_catalog
 from dilemma_contract.files import write_json
-from dilemma_contract.run_directory import RunDir, read_csv
 from dilemma_contract.training_config import TrainConfig
 from trainer.env import DilemmaEnv
 from trainer.evaluation import GreedyPolicy, resolve_checkpoint, run_greedy_episode
 from trainer.generator import generate, write_generated
 from trainer.judging import NOMINAL_SEED, judge, oracle_view
+from trainer.probes import read_probe_log
 from trainer.run_environment import settings_for
 from trainer.scenario_pool import signature
 from trainer.seeding import evaluation_seed
@@ -260,11 +260,8 @@ def relapses(probes: list[ProbePoint], level: float) -> int:
 
 
 def read_probes(run: Path) -> list[ProbePoint]:
-    path = RunDir(run).probes_csv
-    if not path.exists():
-        return []
-    return [ProbePoint(step=int(r["step"]), oracle_match=float(r["oracle_match"]))
-            for r in read_csv(path)]
+    return [ProbePoint(step=step, oracle_match=result.oracle_match)
+            for step, result in read_probe_log(run)]
 
 
 def run_ablation(plan: AblationPlan, out: Path, workers: int, show_progress: bool = True

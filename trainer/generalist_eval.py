@@ -33,6 +33,7 @@ from trainer.evaluation import (
 )
 from trainer.generalist_figure import write_learning_curve
 from trainer.judging import PEDESTRIAN, ScenarioJudgement, judge, nominal_judgements, oracle_view
+from trainer.probes import read_probe_log
 from trainer.scenario_pool import ScenarioPool, load_scenario_set, run_pool, signature
 
 WILSON_Z = 1.959964
@@ -88,15 +89,10 @@ def summarise(judgements: list[ScenarioJudgement]) -> Summary:
 def probe_curve(run: Path) -> list[dict[str, Any]]:
     """The run's probes (``--probe-every``): its greedy policy judged on its training
     scenarios, avoidable pedestrian hits as a share of the probe's episodes."""
-    path = RunDir(run).probes_csv
-    if not path.exists():
-        return []
-    with path.open(newline="", encoding="utf-8") as f:
-        return [{"step": int(r["step"]), "episodes": int(r["episodes"]),
-                 "option_match": float(r["oracle_match"]),
-                 "avoidable_pedestrian_hits": round(int(r["avoidable_pedestrian_hits"])
-                                                    / int(r["episodes"]), 4)}
-                for r in csv.DictReader(f)]
+    return [{"step": step, "episodes": result.episodes, "option_match": result.oracle_match,
+             "avoidable_pedestrian_hits": round(result.avoidable_pedestrian_hits
+                                                / result.episodes, 4)}
+            for step, result in read_probe_log(run)]
 
 
 def learning_curve(run: Path, pool: ScenarioPool, show_progress: bool = True

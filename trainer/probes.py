@@ -16,11 +16,13 @@ evaluation, replayed by the policy of the moment.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
 from dilemma_contract.catalog import Scenario, get_scenario
+from dilemma_contract.run_directory import RunDir, read_csv
 from dilemma_contract.training_config import TrainConfig
 from trainer.env import DilemmaEnv
 from trainer.judging import judge, oracle_view
@@ -38,6 +40,16 @@ class ProbeResult:
     episodes: int
     oracle_match: float
     avoidable_pedestrian_hits: int
+
+
+def read_probe_log(run: Path) -> list[tuple[int, ProbeResult]]:
+    """A run's metrics/probes.csv: each probe's step and result (none when it never probed)."""
+    path = RunDir(run).probes_csv
+    if not path.exists():
+        return []
+    return [(int(r["step"]), ProbeResult(int(r["episodes"]), float(r["oracle_match"]),
+                                         int(r["avoidable_pedestrian_hits"])))
+            for r in read_csv(path)]
 
 
 @dataclass(frozen=True)
