@@ -10,13 +10,18 @@
   finished surveys, alternately without and with a researcher's dashboard polling every
   ``--poll-s`` seconds (every panel the page fetches); p99 compared pair by pair.
 - **open**: answers arrive as a Poisson process at each ``--rates`` (answers/s offered). Each
-  arrival is an answer of a respondent waiting for their next dilemma, or a new respondent when
-  none is waiting; its latency counts from when it was due (so a server that falls behind is
-  charged for the queue it builds, no coordinated omission). A new respondent's first request
-  (consent) is timed the same way. The bare insert takes the same arrivals (nine inserts per
-  simulated respondent, each on its own connection), alternating with the survey
-  ``--repeats`` times per rate: a tail both share is the machine's (its disk's flushes, a
-  neighbour), not the survey's.
+  arrival is an answer of a respondent waiting for their next dilemma, or else of a new
+  respondent; its latency counts from when it was due (so a server that falls behind is
+  charged for the queue it builds, no coordinated omission). A person consents and fills in
+  tier 1 well before their first answer (they read the dilemma in between), so new respondents
+  are started ahead: a reserve of ``START_RESERVE`` started respondents, each one drawn
+  replaced by a new start at once. A start (consent and tier 1) is timed from when it was
+  launched, as the first requests; an answer that finds the reserve empty (the server is behind
+  on starts) starts its respondent itself and is charged for it, and such answers are counted.
+  The bare insert takes the same arrivals (nine inserts per simulated respondent, each on its
+  own connection, opened ahead the same way), alternating with the survey ``--repeats`` times
+  per rate: a tail both share is the machine's (its disk's flushes, a neighbour), not the
+  survey's.
 
 Lost and duplicated answers are counted in the database afterwards (acknowledged vs stored).
 
@@ -28,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import json
 import math
 import os
@@ -37,10 +43,12 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections import deque
+from collections.abc import Callable, Coroutine, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeVar
 
 from sqlalchemy import create_engine, text
 
@@ -61,6 +69,9 @@ FIRST_REQUEST_FLOOR_MS = (500, 100.0)
 """#15: a new respondent's first request p99 under 100 ms at 500 answers/s offered."""
 HIGHEST_RATE_P99_MS = 100.0
 """#15's fallback figure: the highest rate offered whose answer p99 stays under this."""
+START_RESERVE = 32
+"""Open loop: respondents started ahead of their first answer (about half a second of new
+respondents at 500 answers/s)."""
 
 
 class Connection:
@@ -88,8 +99,7 @@ class Connection:
             raise
 
     async def _request(self, method: str, path: str, body: dict | None) -> tuple[int, dict]:
-        if self.writer is None:
-            self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
+        await self.open()
         payload = json.dumps(body).encode() if body is not None else b""
         head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                 f"Content-Length: {len(payload)}\r\nContent-Type: application/json\r\n")
@@ -112,6 +122,11 @@ class Connection:
             raise ConnectionRefusedError("the server is at its concurrency limit")
         return status, json.loads(data) if data else {}
 
+    async def open(self) -> None:
+        """Connect now (a bare respondent's start), not at the first request."""
+        if self.writer is None:
+            self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
+
     def close(self) -> None:
         if self.writer is not None:
             self.writer.close()
@@ -127,6 +142,8 @@ class Observed:
     """Arrivals whose connection the server reset or refused (beyond its capacity)."""
     measured: int | None = None
     """Answers acknowledged while measuring, where ``acked`` also holds a warm-up's."""
+    unready: int = 0
+    """Open loop: answers that found no respondent started ahead and waited for a start."""
 
     @property
     def rate(self) -> float:
@@ -197,8 +214,8 @@ class BareRespondent:
         self.item: dict | None = {}
 
     async def start(self) -> None:
-        """No request: the bare endpoint has no session (its first insert opens the
-        connection)."""
+        """No request, the bare endpoint has no session: the connection is opened."""
+        await self.client.open()
 
     async def answer(self, seen: Observed) -> None:
         scenario = f"s{self.answered}"
@@ -207,6 +224,23 @@ class BareRespondent:
             seen.acked.append((self.id, scenario))
         self.answered += 1
         self.item = {} if self.answered < self.ANSWERS else None
+
+
+Result = TypeVar("Result")
+
+
+def run_load(load: Coroutine[Any, Any, Result]) -> Result:
+    """Run one load with this process's garbage collector held off. Its full collections took
+    150-200 ms once the process held a few runs' results, and every request in flight then
+    waited for the load generator, not the server: one in a 10 s run made the run's p99. The
+    collector runs before the load instead, and after it."""
+    gc.collect()
+    gc.disable()
+    try:
+        return asyncio.run(load)
+    finally:
+        gc.enable()
+        gc.collect()
 
 
 # -- saturated ---------------------------------------------------------------------------------
@@ -270,20 +304,48 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
 async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
                            warmup_s: float = 0.0, respondent_kind=None) -> Observed:
     """Poisson arrivals of answers at ``rate``/s; each goes to a waiting respondent, else to a
-    new one (whose consent is its first request). The first ``warmup_s`` seconds run the same
-    load unmeasured: a fresh server opens its connections and prepares its statements then,
-    once, which is not the steady state the figures describe. ``respondent_kind``:
+    new one started ahead (see the module's docstring). The first ``warmup_s`` seconds run the
+    same load unmeasured: a fresh server opens its connections and prepares its statements
+    then, once, which is not the steady state the figures describe. ``respondent_kind``:
     ``BareRespondent`` for the reference (default: the survey's ``Respondent``)."""
     respondent_kind = respondent_kind or Respondent
     warm = Observed()
     seen = Observed()
     rng = random.Random(seed)
     waiting: list[Respondent] = []
+    reserve: deque[Respondent] = deque()
     tasks: set[asyncio.Task] = set()
     every: list[Respondent] = []
 
+    def counted_at(due: float) -> Observed:
+        return seen if due >= measured_from else warm
+
+    def launch(work) -> None:
+        task = asyncio.create_task(work)
+        tasks.add(task)
+        task.add_done_callback(tasks.discard)
+
+    async def started(due: float, counted: Observed) -> Respondent:
+        respondent = respondent_kind(port)
+        every.append(respondent)
+        await respondent.start()
+        if respondent_kind is Respondent:
+            counted.start_latencies.append(time.perf_counter() - due)
+        return respondent
+
+    async def start_ahead() -> None:
+        due = time.perf_counter()
+        counted = counted_at(due)
+        try:
+            respondent = await started(due, counted)
+        except (ConnectionError, asyncio.IncompleteReadError, OSError):
+            counted.refused += 1
+            return
+        if respondent.item is not None:
+            reserve.append(respondent)
+
     async def arrival(due: float) -> None:
-        counted = seen if due >= measured_from else warm
+        counted = counted_at(due)
         try:
             await served(due, counted)
         except (ConnectionError, asyncio.IncompleteReadError, OSError):
@@ -292,12 +354,12 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
     async def served(due: float, seen: Observed) -> None:
         if waiting:
             respondent = waiting.pop()
-        else:
-            respondent = respondent_kind(port)
-            every.append(respondent)
-            await respondent.start()
-            if respondent_kind is Respondent:
-                seen.start_latencies.append(time.perf_counter() - due)
+        elif reserve:
+            respondent = reserve.popleft()
+            launch(start_ahead())
+        else:  # the server is behind on starts: this answer waits for one, charged
+            seen.unready += 1
+            respondent = await started(due, seen)
             if respondent.item is None:
                 return
         await respondent.answer(seen)
@@ -305,18 +367,19 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
         if respondent.item is not None:
             waiting.append(respondent)
 
-    started = time.perf_counter()
-    measured_from = started + warmup_s
-    due = started
+    begun = time.perf_counter()
+    measured_from = begun + warmup_s
+    for _ in range(START_RESERVE):
+        launch(start_ahead())
+    due = begun
     while due < measured_from + seconds:
         due += rng.expovariate(rate)
         delay = due - time.perf_counter()
         if delay > 0:
             await asyncio.sleep(delay)
-        task = asyncio.create_task(arrival(due))
-        tasks.add(task)
-        task.add_done_callback(tasks.discard)
-    await asyncio.gather(*tasks)
+        launch(arrival(due))
+    while tasks:  # the last arrivals, and the starts they launched
+        await asyncio.gather(*tasks)
     seen.elapsed = time.perf_counter() - measured_from
     seen.measured = len(seen.acked)
     seen.acked += warm.acked  # every answer acknowledged must be stored, warm-up's too
@@ -400,10 +463,10 @@ def saturated(kind: str, args) -> list[str]:
     comparison = interleaved(
         f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, {args.seconds:.0f} s "
         "each", "answers/s",
-        ("survey", lambda: measured("survey", kind, lambda port: asyncio.run(
+        ("survey", lambda: measured("survey", kind, lambda port: run_load(
             survey_saturated(port, args.clients, args.seconds)), survey_server, "answers",
             lines)),
-        ("bare insert", lambda: measured("bare insert", kind, lambda port: asyncio.run(
+        ("bare insert", lambda: measured("bare insert", kind, lambda port: run_load(
             bare_saturated(port, args.clients, args.seconds)),
             lambda url, _tmp: bare_server(url), "bare_answers", lines)),
         pairs=args.pairs)
@@ -415,7 +478,7 @@ def open_loop_once(kind: str, rate: float, args, bare: bool) -> Observed:
     server_for = (lambda url, _tmp: bare_server(url)) if bare else survey_server
     with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
         with server_for(url, Path(tmp)) as server:
-            seen = asyncio.run(survey_open_loop(
+            seen = run_load(survey_open_loop(
                 server.port, rate, args.seconds, seed=1, warmup_s=args.warmup,
                 respondent_kind=BareRespondent if bare else Respondent))
         lost, duplicated = lost_and_duplicated(url, "bare_answers" if bare else "answers", seen)
@@ -436,7 +499,8 @@ def open_loop(kind: str, args) -> list[str]:
     lines = [f"### Open loop (Poisson arrivals), {kind}, {WORKERS} workers, {args.seconds:.0f} s "
              f"per run, {args.repeats} runs per rate and side, median (min-max) of the runs",
              "| offered answers/s | served | answer p50 | p99 | bare insert p99 | p99 ratio "
-             "| first request p99 | floor |", "|---|---|---|---|---|---|---|---|"]
+             "| first requests p99 (consent, tier 1) | floor |",
+             "|---|---|---|---|---|---|---|---|"]
     highest = 0.0
     for rate in (float(r) for r in args.rates.split(",")):
         survey_runs: list[Observed] = []
@@ -456,6 +520,9 @@ def open_loop(kind: str, args) -> list[str]:
         if rate == FIRST_REQUEST_FLOOR_MS[0]:
             verdicts.append(f"first p99 < {FIRST_REQUEST_FLOOR_MS[1]:.0f} ms: "
                             f"{'met' if first < FIRST_REQUEST_FLOOR_MS[1] else 'NOT met'}")
+        unready = sum(r.unready for r in survey_runs)
+        if unready:
+            verdicts.append(f"{unready} answers waited for their respondent's start")
         refused = sum(r.refused for r in survey_runs)
         if refused:
             verdicts.append(f"{refused} arrivals' connections reset or refused")
@@ -543,7 +610,7 @@ def dashboard_polling(kind: str, args) -> list[str]:
         cookie = asyncio.run(researcher_cookie(server.port))
 
         def run(poll_s: float | None) -> float:
-            seen = asyncio.run(open_loop_polled(server.port, cookie, args.seconds, poll_s,
+            seen = run_load(open_loop_polled(server.port, cookie, args.seconds, poll_s,
                                                 polls))
             p99 = percentile_ms(seen.answer_latencies, 0.99)
             lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
