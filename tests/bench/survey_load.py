@@ -25,7 +25,7 @@
 
 Lost and duplicated answers are counted in the database afterwards (acknowledged vs stored).
 
-    .venv/bin/python tests/bench/survey_load.py [--mode both] [--pairs 3] [--seconds 10]
+    .venv/bin/python tests/bench/survey_load.py [--mode both] [--pairs 5] [--seconds 10]
         [--clients 50] [--rates 100,500,1000] [--databases postgresql]
 """
 
@@ -634,11 +634,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mode", choices=["saturated", "open", "dashboard", "both", "all"],
                         default="all", help="both: saturated and open; all: and dashboard")
-    parser.add_argument("--pairs", type=int, default=3)
+    parser.add_argument("--pairs", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--rates", default="100,500,750,1000")
-    parser.add_argument("--repeats", type=int, default=2,
+    parser.add_argument("--repeats", type=int, default=3,
                         help="open mode: runs per rate and side (survey, bare insert)")
     parser.add_argument("--preload", type=int, default=111_112,
                         help="dashboard mode: finished respondents stored first (x 9 answers)")

@@ -1,7 +1,9 @@
 """Training steps/s: our DQN against Stable-Baselines3's DQN on the same env and hyper-parameters
 (MLP 128-128, batch 128, one gradient step per 2 env steps, buffer 5000, learning from 1000,
 target every 250 steps), and against the raw env's steps/s (the limit), each pair run
-alternately (tests/bench/interleaved.py). One torch thread.
+alternately (tests/bench/interleaved.py). One torch thread. Then where a training step's time
+goes: each part timed alone on a trained run's own env, agent and memory, and the steps/s those
+parts would allow with nothing else to pay, against the raw env's.
 
     .venv/bin/python tests/bench/train_speed.py [--steps N]
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -68,6 +71,55 @@ def sb3(steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
+def per_call_us(call, calls: int = 300, repeats: int = 5) -> float:
+    """Median over ``repeats`` of the mean microseconds of one ``call()``."""
+    means = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        for _ in range(calls):
+            call()
+        means.append((time.perf_counter() - started) / calls * 1e6)
+    return statistics.median(means)
+
+
+def step_parts(steps: int) -> list[str]:
+    """Each part of a training step alone, in microseconds, on the objects of a run trained
+    for ``steps`` (its memory full as a run's is), and the bound they set on steps/s."""
+    config = TrainConfig(algo="dqn", steps=steps, eval_episodes=0, double=True)
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(config, Path(out), show_progress=False)
+        trainer.train()
+        env, agent, memory = trainer.env, trainer.agent, trainer.memory
+        obs, _ = env.reset(seed=0)
+        rng = np.random.default_rng(0)
+
+        def env_step() -> None:
+            *_, terminated, truncated, _ = env.step(int(rng.integers(3)))
+            if terminated or truncated:
+                env.reset()
+
+        batch = memory.sample(config.batch_size)
+        parts = {"env step": per_call_us(env_step),
+                 "greedy action": per_call_us(lambda: agent.greedy_action(obs)),
+                 "transition stored": per_call_us(
+                     lambda: trainer.returns.add(obs, 0, 0.0, obs, False, False)),
+                 "batch sampled": per_call_us(lambda: memory.sample(config.batch_size)),
+                 "gradient step": per_call_us(lambda: agent.learn(batch))}
+    learning = (parts["batch sampled"] + parts["gradient step"]) / config.train_freq
+    beside_env = parts["greedy action"] + parts["transition stored"] + learning
+    bound = 1e6 / (parts["env step"] + beside_env)
+    limit_us = parts["env step"] * (1 / RAW_ENV_FLOOR - 1)
+    return ["### Where a training step's time goes (each part alone, median of 5 x 300 calls, "
+            "one torch thread)",
+            *(f"- {name}: {us:,.1f} µs" for name, us in parts.items()),
+            f"- learning per env step (a sampled batch and a gradient step every "
+            f"{config.train_freq} env steps): {learning:,.1f} µs",
+            f"- with nothing else to pay, a run could make at most {bound:,.0f} steps/s: "
+            f"**{bound * parts['env step'] / 1e6:.2f}x** the raw env; the floor "
+            f"({RAW_ENV_FLOOR:.2f}x) leaves {limit_us:,.0f} µs per env step for everything "
+            f"beside the env, and acting, storing and learning alone take {beside_env:,.0f} µs"]
+
+
 SB3_FLOOR = 2.0
 """#15: our training at least twice Stable-Baselines3's steps/s."""
 RAW_ENV_FLOOR = 0.75
@@ -89,7 +141,8 @@ def main() -> None:
                               "steps/s", ("ours", lambda: ours(args.steps, double=True)),
                               ("raw env, random actions", lambda: raw_env(args.steps)),
                               pairs=args.pairs)
-    print(against_env.report(RAW_ENV_FLOOR))
+    print(against_env.report(RAW_ENV_FLOOR), flush=True)
+    print("\n".join(step_parts(args.steps)))
 
 
 if __name__ == "__main__":
