@@ -592,8 +592,9 @@ async def open_loop_polled(port: int, cookie: str, seconds: float, poll_s: float
 
 def dashboard_polling(kind: str, args) -> list[str]:
     """One database preloaded with ``--preload`` finished respondents (COPY, as the dashboard
-    bench does) and one server; open-loop runs at 300 answers/s alternate without and with a
-    dashboard polling every ``--poll-s``; the p99s are compared pair by pair."""
+    bench does) and one server, warmed up with ``--warmup`` seconds of the load and one poll;
+    open-loop runs at 300 answers/s alternate without and with a dashboard polling every
+    ``--poll-s``; the p99s are compared pair by pair."""
     from backend.researchers import add_researcher
     from backend.settings import Settings
     from tests.bench.dashboard_speed import seed
@@ -608,6 +609,10 @@ def dashboard_polling(kind: str, args) -> list[str]:
                             secret_key=secrets.token_hex(16))
         add_researcher(settings, *RESEARCHER)
         cookie = asyncio.run(researcher_cookie(server.port))
+        # Unmeasured: the fresh server opens its connections and prepares its statements, and
+        # the first poll reads the preloaded tables into memory, once; that was the first
+        # measured run's cost (p99 172-213 ms, polled, in two benches), not polling's.
+        run_load(open_loop_polled(server.port, cookie, args.warmup, args.poll_s, []))
 
         def run(poll_s: float | None) -> float:
             seen = run_load(open_loop_polled(server.port, cookie, args.seconds, poll_s,
