@@ -37,7 +37,7 @@ class BareAnswer(BaseModel):
 @asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     engine = make_engine(os.environ["DATABASE_URL"])
-    METADATA.create_all(engine)  # every worker: a no-op once the table is there
+    METADATA.create_all(engine)  # a no-op: the bench creates it before starting the workers
     app.state.engine = autocommit(engine)
     yield
     engine.dispose()

@@ -415,6 +415,11 @@ def survey_server(url: str, data_dir: Path) -> Iterator[LiveServer]:
 
 @contextmanager
 def bare_server(url: str) -> Iterator[LiveServer]:
+    from tests.bench.bare_insert import METADATA
+
+    engine = create_engine(url)  # once, before the workers: two creating it at once collide,
+    METADATA.create_all(engine)  # and the worker that loses exits, halving the reference
+    engine.dispose()
     server = LiveServer({"DATABASE_URL": url}, workers=WORKERS)
     server.command = [sys.executable, "-m", "uvicorn", "tests.bench.bare_insert:app",
                       "--port", str(server.port), "--workers", str(WORKERS), "--no-access-log",
