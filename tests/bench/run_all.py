@@ -51,6 +51,23 @@ def existing_sections(path: Path) -> dict[str, str]:
             for a, b in itertools.pairwise(starts)}
 
 
+CPU_CHECK_LOOP = 300_000
+"""Iterations of the fixed loop that says how fast the machine was around a bench."""
+
+
+def cpu_check_ms(repeats: int = 5) -> float:
+    """Median milliseconds of a fixed pure-Python loop. This machine's speed changed by 2x and
+    more between benches minutes apart (the raw env's steps/s went from 8,160 to 20,466 between
+    two sessions); the check beside each section says which kind of moment its figures are
+    from, when ratios from different runs disagree."""
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        sum(i * i for i in range(CPU_CHECK_LOOP))
+        times.append((time.perf_counter() - started) * 1000)
+    return sorted(times)[repeats // 2]
+
+
 def header() -> str:
     return ("# Benchmark results\n\nWritten by `make bench` (each section says when it ran); "
             f"{platform.machine()}, {os.cpu_count()} cores, Python "
@@ -67,15 +84,20 @@ def main() -> int:
     failed = 0
     for bench in benches(args.names):
         print(f"== {bench.name}", flush=True)
+        before = cpu_check_ms()
         started = time.monotonic()
         result = subprocess.run([sys.executable, str(bench)], capture_output=True, text=True)
+        elapsed = time.monotonic() - started
+        after = cpu_check_ms()
         print(result.stdout[-4000:], result.stderr[-2000:] if result.returncode else "")
         failed += result.returncode != 0
         output = result.stdout.strip()
         markdown = output.startswith("#")
-        sections[bench.name] = (f"## `{bench.name}` ({time.monotonic() - started:.0f} s, "
+        sections[bench.name] = (f"## `{bench.name}` ({elapsed:.0f} s, "
                                 f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC"
                                 f"{', FAILED' if result.returncode else ''})\n\n"
+                                f"CPU check (a fixed loop, lower is faster): {before:.0f} ms "
+                                f"before, {after:.0f} ms after.\n\n"
                                 + (output if markdown else f"```text\n{output}\n```") + "\n")
     write_text(args.out, "\n".join([header(), *(sections[k] for k in sorted(sections))]))
     print(f"wrote {args.out}")
