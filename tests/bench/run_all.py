@@ -56,10 +56,11 @@ CPU_CHECK_LOOP = 300_000
 
 
 def cpu_check_ms(repeats: int = 5) -> float:
-    """Median milliseconds of a fixed pure-Python loop. This machine's speed changed by 2x and
-    more between benches minutes apart (the raw env's steps/s went from 8,160 to 20,466 between
-    two sessions); the check beside each section says which kind of moment its figures are
-    from, when ratios from different runs disagree."""
+    """Median milliseconds of a fixed pure-Python loop. This machine's speed changes between
+    runs (the raw env's steps/s: 8,160 one session, 20,466 the next; the survey's saturated
+    answers/s: 1,823 and 843 in benches 40 minutes apart); the check beside each section says
+    what kind of moment its figures are from when ratios from different runs disagree. It sees
+    the CPU only: a slow disk shows in the bare insert's figures instead."""
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
