@@ -2,10 +2,12 @@
 ``--databases``), 2 workers each.
 
 - **saturated**: ``--clients`` keep-alive clients without pause for ``--seconds``; the survey
-  (consent, tier 1, every answer) and the bare endpoint (tests/bench/bare_insert.py: one INSERT
-  per request) alternate ``--pairs`` times; answers/s, latency percentiles and the ratio to the
-  bare insert pair by pair, median quoted. Under saturation latency is concurrency / throughput
-  (Little's law), so the tail is measured open loop:
+  (consent, tier 1, every answer), the bare endpoint (tests/bench/bare_insert.py: one INSERT
+  per request, awaited as the survey's statements are) and the issue's original bare endpoint
+  (the same INSERT blocking its worker) take turns ``--pairs`` times; answers/s, latency
+  percentiles and the ratio to each bare insert round by round, median quoted. Under
+  saturation latency is concurrency / throughput (Little's law), so the tail is measured open
+  loop:
 - **dashboard**: open loop at 300 answers/s on a database preloaded with ``--preload``
   finished surveys, alternately without and with a researcher's dashboard polling every
   ``--poll-s`` seconds (every panel the page fetches); p99 compared pair by pair.
@@ -50,6 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+import uvloop
 from sqlalchemy import create_engine, text
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -57,7 +60,7 @@ from backend.auth import RESEARCHER_COOKIE
 from backend.cookies import RESPONDENT_COOKIE
 from tests.backend.conftest import postgres_schema
 from tests.backend.live import LiveServer
-from tests.bench.interleaved import interleaved
+from tests.bench.interleaved import interleaved, interleaved_against
 
 TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
 WORKERS = 2
@@ -108,9 +111,10 @@ class Connection:
         if self.address:
             head += f"X-Forwarded-For: {self.address}\r\n"
         self.writer.write(head.encode() + b"\r\n" + payload)
-        status = int((await self.reader.readline()).split()[1])
-        length = 0
-        while (line := await self.reader.readline()) not in (b"\r\n", b""):
+        status_line, *headers = (await self.reader.readuntil(b"\r\n\r\n")).split(b"\r\n")
+        status = int(status_line.split()[1])  # the head in one read: a line each cost the
+        length = 0  # load generator more than the request itself (the survey's carry a dozen)
+        for line in headers:
             name, _, value = line.decode().partition(":")
             name = name.lower()
             if name == "content-length":
@@ -193,9 +197,16 @@ RESETS = (ConnectionError, asyncio.IncompleteReadError, IndexError)
 """What a connection the server reset or refused raises (counted, never hidden)."""
 
 
-async def bare_insert(client: Connection, respondent_id: str, scenario_id: str) -> int:
-    """One answer to the bare endpoint (tests/bench/bare_insert.py); its status."""
-    status, _ = await client.request("POST", "/bare/answers", {
+BARE_PATH = "/bare/answers"
+"""The reference: the bare INSERT awaited on the survey's own async statements."""
+BLOCKING_PATH = "/bare/answers-blocking"
+"""The issue's original reference, blocking its worker while PostgreSQL commits."""
+
+
+async def bare_insert(client: Connection, respondent_id: str, scenario_id: str,
+                      path: str = BARE_PATH) -> int:
+    """One answer to a bare endpoint (tests/bench/bare_insert.py); its status."""
+    status, _ = await client.request("POST", path, {
         "respondent_id": respondent_id, "scenario_id": scenario_id, "option_id": "straight",
         "time_to_answer_ms": 1000})
     return status
@@ -230,14 +241,16 @@ Result = TypeVar("Result")
 
 
 def run_load(load: Coroutine[Any, Any, Result]) -> Result:
-    """Run one load with this process's garbage collector held off. Its full collections took
-    150-200 ms once the process held a few runs' results, and every request in flight then
-    waited for the load generator, not the server: one in a 10 s run made the run's p99. The
-    collector runs before the load instead, and after it."""
+    """Run one load on uvloop, as the servers run, with this process's garbage collector held
+    off. The load generator shares the 2 cores with the server it measures, so its own CPU
+    per request is taken from the server (uvloop halves the event loop's share of it). Its
+    full collections took 150-200 ms once the process held a few runs' results, and every
+    request in flight then waited for the load generator, not the server: one in a 10 s run
+    made the run's p99. The collector runs before the load instead, and after it."""
     gc.collect()
     gc.disable()
     try:
-        return asyncio.run(load)
+        return uvloop.run(load)
     finally:
         gc.enable()
         gc.collect()
@@ -271,7 +284,8 @@ async def survey_saturated(port: int, clients: int, seconds: float) -> Observed:
     return seen
 
 
-async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
+async def bare_saturated(port: int, clients: int, seconds: float, path: str = BARE_PATH
+                         ) -> Observed:
     seen = Observed()
     deadline = time.perf_counter() + seconds
 
@@ -281,7 +295,7 @@ async def bare_saturated(port: int, clients: int, seconds: float) -> Observed:
             while time.perf_counter() < deadline:
                 started = time.perf_counter()
                 try:
-                    status = await bare_insert(client, rid, f"s{n}")
+                    status = await bare_insert(client, rid, f"s{n}", path)
                 except RESETS:
                     seen.refused += 1
                     n += 1
@@ -464,18 +478,29 @@ def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
 
 
 def saturated(kind: str, args) -> list[str]:
+    """The survey against the reference (the bare INSERT awaited as the survey's are) and the
+    issue's original, blocking one, in turn ``--pairs`` times; each run on a fresh database
+    and server. The floor is the reference's: against the blocking one, the ratio also
+    measures how the two wait for PostgreSQL, and that one's throughput follows the disk's
+    commit latency rather than the CPU."""
     lines: list[str] = []
-    comparison = interleaved(
+
+    def bare(path: str, label: str):
+        return label, lambda: measured(label, kind, lambda port: run_load(
+            bare_saturated(port, args.clients, args.seconds, path)),
+            lambda url, _tmp: bare_server(url), "bare_answers", lines)
+
+    against_reference, against_blocking = interleaved_against(
         f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, {args.seconds:.0f} s "
         "each", "answers/s",
         ("survey", lambda: measured("survey", kind, lambda port: run_load(
             survey_saturated(port, args.clients, args.seconds)), survey_server, "answers",
             lines)),
-        ("bare insert", lambda: measured("bare insert", kind, lambda port: run_load(
-            bare_saturated(port, args.clients, args.seconds)),
-            lambda url, _tmp: bare_server(url), "bare_answers", lines)),
-        pairs=args.pairs)
-    return [comparison.report(SATURATED_FLOOR), "- runs in order:", *lines]
+        [bare(BARE_PATH, "bare insert"),
+         bare(BLOCKING_PATH, "bare insert, blocking (the issue's original reference)")],
+        rounds=args.pairs)
+    return [against_reference.report(SATURATED_FLOOR),
+            against_blocking.report(SATURATED_FLOOR), "- runs in order:", *lines]
 
 
 def open_loop_once(kind: str, rate: float, args, bare: bool) -> Observed:
