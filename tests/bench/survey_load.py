@@ -60,6 +60,7 @@ from backend.auth import RESEARCHER_COOKIE
 from backend.cookies import RESPONDENT_COOKIE
 from tests.backend.conftest import postgres_schema
 from tests.backend.live import LiveServer
+from tests.bench import process_cpu
 from tests.bench.interleaved import interleaved, interleaved_against
 
 TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
@@ -148,6 +149,11 @@ class Observed:
     """Answers acknowledged while measuring, where ``acked`` also holds a warm-up's."""
     unready: int = 0
     """Open loop: answers that found no respondent started ahead and waited for a start."""
+    cpu: dict[str, float] = field(default_factory=dict)
+    """CPU seconds each party used during the load (``process_cpu.PARTIES``)."""
+
+    def cpu_per_answer_us(self) -> dict[str, float]:
+        return {party: used / len(self.acked) * 1e6 for party, used in self.cpu.items()}
 
     @property
     def rate(self) -> float:
@@ -455,14 +461,16 @@ def lost_and_duplicated(url: str, table: str, seen: Observed) -> tuple[int, int]
 
 
 def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
-             table: str, lines: list[str]) -> float:
+             table: str, lines: list[str], cpu: list[dict[str, float]]) -> float:
     """One fresh database and server, one load; a line of figures; its answers/s. A run whose
     server reset more connections than ``BROKEN_RUN_RESETS`` of the answers it acknowledged
     (a server that came up broken, seen once in many runs) is reported and run again, once."""
     for attempt in range(2):
         with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
             with server_for(url, Path(tmp)) as server:
+                before = process_cpu.snapshot(server.process.pid)
                 seen = run(server.port)
+                seen.cpu = process_cpu.snapshot(server.process.pid).minus(before)
             lost, duplicated = lost_and_duplicated(url, table, seen)
         if attempt or seen.refused <= BROKEN_RUN_RESETS * len(seen.acked):
             break
@@ -472,9 +480,15 @@ def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
                  f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
                  f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
                  f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}"
-                 + (f"; {seen.refused} connections reset" if seen.refused else ""))
+                 + (f"; {seen.refused} connections reset" if seen.refused else "")
+                 + "; CPU per answer: " + _cpu_us(seen.cpu_per_answer_us()))
     print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
+    cpu.append(seen.cpu_per_answer_us())
     return seen.rate
+
+
+def _cpu_us(per_party: dict[str, float]) -> str:
+    return ", ".join(f"{party} {per_party[party]:,.0f} µs" for party in process_cpu.PARTIES)
 
 
 def saturated(kind: str, args) -> list[str]:
@@ -482,25 +496,36 @@ def saturated(kind: str, args) -> list[str]:
     issue's original, blocking one, in turn ``--pairs`` times; each run on a fresh database
     and server. The floor is the reference's: against the blocking one, the ratio also
     measures how the two wait for PostgreSQL, and that one's throughput follows the disk's
-    commit latency rather than the CPU."""
+    commit latency rather than the CPU. Each side's CPU per answer, by party, says where the
+    difference goes."""
     lines: list[str] = []
+    cpu: dict[str, list[dict[str, float]]] = {}
+
+    def side(label: str, load: Callable[[int], Coroutine[Any, Any, Observed]], server_for,
+             table: str):
+        return label, lambda: measured(label, kind, lambda port: run_load(load(port)),
+                                       server_for, table, lines, cpu.setdefault(label, []))
 
     def bare(path: str, label: str):
-        return label, lambda: measured(label, kind, lambda port: run_load(
-            bare_saturated(port, args.clients, args.seconds, path)),
-            lambda url, _tmp: bare_server(url), "bare_answers", lines)
+        return side(label, lambda port: bare_saturated(port, args.clients, args.seconds, path),
+                    lambda url, _tmp: bare_server(url), "bare_answers")
 
     against_reference, against_blocking = interleaved_against(
         f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, {args.seconds:.0f} s "
         "each", "answers/s",
-        ("survey", lambda: measured("survey", kind, lambda port: run_load(
-            survey_saturated(port, args.clients, args.seconds)), survey_server, "answers",
-            lines)),
+        side("survey", lambda port: survey_saturated(port, args.clients, args.seconds),
+             survey_server, "answers"),
         [bare(BARE_PATH, "bare insert"),
          bare(BLOCKING_PATH, "bare insert, blocking (the issue's original reference)")],
         rounds=args.pairs)
     return [against_reference.report(SATURATED_FLOOR),
-            against_blocking.report(SATURATED_FLOOR), "- runs in order:", *lines]
+            against_blocking.report(SATURATED_FLOOR),
+            "- CPU per answer acknowledged, median of the runs (the server's processes, every "
+            "PostgreSQL process, the load generator; 2 cores):",
+            *(f"  - {label}: " + _cpu_us({party: statistics.median(run[party] for run in runs)
+                                          for party in process_cpu.PARTIES})
+              for label, runs in cpu.items()),
+            "- runs in order:", *lines]
 
 
 def open_loop_once(kind: str, rate: float, args, bare: bool) -> Observed:
