@@ -66,8 +66,8 @@ class Answer(Base):
                                        name="uq_answer_respondent_scenario"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    respondent_id: Mapped[str] = mapped_column(ForeignKey("respondents.id", ondelete="CASCADE"),
-                                               index=True)
+    respondent_id: Mapped[str] = mapped_column(ForeignKey("respondents.id", ondelete="CASCADE"))
+    """Looked up through ``uq_answer_respondent_scenario`` (its leading column)."""
     scenario_id: Mapped[str] = mapped_column(String(64), index=True)
     option_id: Mapped[str] = mapped_column(String(64))
     outcome: Mapped[str] = mapped_column(String(16))

@@ -180,7 +180,8 @@ def finished_survey_sql(finished: str, choices: str) -> str:
                     FROM {finished}
           UNION ALL SELECT '{PEOPLE}', col, value, '' FROM counted_groups
           UNION ALL SELECT '{CHOICE}', g.col, g.value, {key}
-                    FROM counted_groups AS g, {choices} AS c) AS t(measure, col, value, key)
+                    FROM counted_groups AS g, {choices} AS c
+                    WHERE EXISTS (SELECT 1 FROM {finished})) AS t(measure, col, value, key)
     ORDER BY t.measure COLLATE "C", t.col COLLATE "C", t.value COLLATE "C", t.key COLLATE "C"
     ON CONFLICT ({", ".join(KEY_COLUMNS)}) DO UPDATE SET n = rollup_counts.n + excluded.n
 )"""

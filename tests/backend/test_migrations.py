@@ -1,8 +1,8 @@
 """Migrations from an empty database to head on SQLite and PostgreSQL, 0006's backfill of the
 policies' options both ways, 0007's rename of their experience memory keeping its values, 0008's
 researcher sessions and resume nonces keeping every answer, 0009's answer language and replay
-variants, 0010's running totals counted from the answers already stored; settings refuse
-secrets."""
+variants, 0010's running totals counted from the answers already stored, 0011's dropped second
+index on the answers' respondent; settings refuse secrets."""
 
 from datetime import UTC, datetime
 
@@ -23,12 +23,12 @@ from tests.backend.helpers import same_kind_pair, uncovered_wall
 def test_empty_to_head(database_url):
     engine = make_engine(database_url)
     assert current_revision(engine) is None
-    assert upgrade_to_head(engine) == head_revision() == "0010"
+    assert upgrade_to_head(engine) == head_revision() == "0011"
     tables = set(inspect(engine).get_table_names())
     assert {"respondents", "answers", "researchers", "policies", "decisions", "replays",
             "training_windows", "login_attempts", "session_starts", "researcher_sessions",
             "login_address_attempts", "rollup_counts", "alembic_version"} <= tables
-    assert upgrade_to_head(engine) == "0010", "migrating twice is a no-op"
+    assert upgrade_to_head(engine) == "0011", "migrating twice is a no-op"
     engine.dispose()
 
 
@@ -245,6 +245,23 @@ def test_0010_counts_the_finished_surveys_already_stored(database_url):
     assert "rollup_counts" not in inspect(engine).get_table_names()
     with engine.connect() as connection:
         assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+    engine.dispose()
+
+
+def test_0011_drops_the_second_respondent_index_and_keeps_every_answer(database_url):
+    engine = make_engine(database_url)
+    migrate(engine, "0005")
+    answers = seed_0005(engine)
+    migrate(engine, "0011")
+    indexes = {i["name"]: i["column_names"] for i in inspect(engine).get_indexes("answers")}
+    assert "ix_answers_respondent_id" not in indexes
+    assert [c["column_names"] for c in inspect(engine).get_unique_constraints("answers")] == [
+        ["respondent_id", "scenario_id"]], "the lookups by respondent keep their index"
+    with engine.connect() as connection:
+        assert connection.execute(sa.select(ANSWERS).order_by(ANSWERS.c.id)).all() == answers
+    migrate(engine, "0010", down=True)
+    assert {i["name"] for i in inspect(engine).get_indexes("answers")} >= {
+        "ix_answers_respondent_id"}
     engine.dispose()
 
 
