@@ -37,8 +37,10 @@ def app_factory() -> FastAPI:
     """A worker's app. Everything built here lives as long as the worker, so it is exempt
     from the cyclic garbage collector (``gc.freeze``): its full passes over the ~200,000
     objects of the app and its libraries stalled every request in flight, the tail of the
-    open-loop bench (p99 at 500 answers/s: 762 ms before, 24 ms after)."""
+    open-loop bench (p99 at 500 answers/s: 762 ms before, 24 ms after). The interpreter's
+    switch interval is the worker's too (``Settings.switch_interval_ms``)."""
     die_with_master()
     app = create_app(migrate=True)
+    sys.setswitchinterval(app.state.settings.switch_interval_ms / 1000)
     gc.freeze()
     return app

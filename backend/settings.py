@@ -78,6 +78,14 @@ class Settings(BaseSettings):
         default=8, ge=1, le=64,
         description="PostgreSQL connections each worker keeps for answers on the event loop "
                     "(backend.async_statements): answers in flight at once, per worker")
+    switch_interval_ms: float = Field(
+        default=1.0, gt=0, le=100,
+        description="How long one of a worker's threads (the dashboard's queries, a write waiting "
+                    "in the thread pool) may hold the interpreter before the event loop serving "
+                    "the answers gets it back (sys.setswitchinterval). Python's 5 ms default "
+                    "added up to that to each answer in flight while a researcher's page "
+                    "loaded: the survey's p99 at 300 answers/s rose 1.29x under a dashboard "
+                    "polling, against 0.88x at 1 ms (tests/bench/survey_load.py)")
     cookie_max_age_days: int = Field(default=90, ge=1)
     researcher_idle_minutes: int = Field(
         default=60, ge=1, le=720,

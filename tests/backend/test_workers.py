@@ -52,3 +52,35 @@ def test_state_is_shared_across_four_workers(settings):
         assert blocked.status_code == 429
     finally:
         server.stop()
+
+
+def test_a_worker_takes_its_switch_interval_from_the_settings(settings, monkeypatch):
+    """A dashboard's queries in a worker's thread pool hold the interpreter for at most this
+    long before the event loop serving answers gets it back."""
+    import gc
+    import sys
+
+    from backend import main
+    from backend.settings import get_settings
+
+    for name, value in {**server_env(settings), "SWITCH_INTERVAL_MS": "2.5"}.items():
+        monkeypatch.setenv(name, value)
+    get_settings.cache_clear()
+    default = sys.getswitchinterval()
+    try:
+        app = main.app_factory()
+        assert sys.getswitchinterval() == pytest.approx(0.0025)
+        app.state.engine.dispose()
+    finally:
+        sys.setswitchinterval(default)
+        gc.unfreeze()
+        get_settings.cache_clear()
+
+
+def test_the_switch_interval_is_refused_outside_its_bounds(settings):
+    from pydantic import ValidationError
+
+    from backend.settings import Settings
+
+    with pytest.raises(ValidationError, match="switch_interval_ms"):
+        Settings(**{**settings.model_dump(), "switch_interval_ms": 0})
