@@ -4,20 +4,20 @@ checked here, briefly, where it can fail."""
 
 from __future__ import annotations
 
+import argparse
+import asyncio
 import gc
 
 from tests.bench.interleaved import interleaved_against
 from tests.bench.survey_load import (
-    BARE_PATH,
-    BLOCKING_PATH,
-    bare_saturated,
-    bare_server,
     database,
     lost_and_duplicated,
     run_load,
+    saturated,
     survey_open_loop,
     survey_server,
 )
+from tests.bench.time_slices import Turns, take_turns
 
 
 def test_the_open_loop_starts_respondents_ahead_and_stores_every_answer(tmp_path):
@@ -45,14 +45,18 @@ def test_a_load_runs_without_the_collector_and_restores_it():
     assert gc.isenabled()
 
 
-def test_both_bare_references_store_every_answer_they_acknowledge():
-    for path in (BARE_PATH, BLOCKING_PATH):
-        with database("postgresql") as url:
-            with bare_server(url) as server:
-                seen = run_load(bare_saturated(server.port, clients=4, seconds=0.5, path=path))
-            assert seen.refused == 0
-            assert len(seen.acked) > 20, path
-            assert lost_and_duplicated(url, "bare_answers", seen) == (0, 0), path
+def test_the_saturated_sides_take_turns_and_store_every_answer():
+    """Three sides, two rounds of short turns: each side has a rate per turn, and the report
+    says nothing was lost, duplicated or reset."""
+    args = argparse.Namespace(clients=4, slices=2, slice_s=0.3)
+    lines = saturated("postgresql", args)
+    report = "\n".join(lines)
+    for line in lines[:2]:  # the two comparisons: ours and the reference, a rate per turn
+        sides = [row for row in line.splitlines() if "n=2)" in row]
+        assert len(sides) == 2, line
+    for side in ("survey", "bare insert", "bare insert, blocking"):
+        assert f"  - {side}" in report
+    assert report.count("lost 0, duplicated 0; 0 reset") == 3, report
 
 
 def test_sides_take_every_place_in_turn_and_share_our_samples():
@@ -67,3 +71,31 @@ def test_sides_take_every_place_in_turn_and_share_our_samples():
     assert against_a.ours is against_b.ours and against_a.ours.values == [8.0] * 3
     assert against_a.ratios == [0.8] * 3 and against_b.median_ratio == 2.0
     assert "against b" in against_b.figure and "against" not in against_a.figure
+
+
+def test_turns_run_one_side_at_a_time_and_drain_it_before_the_next():
+    in_flight = {"a": 0, "b": 0}
+    overlaps: list[tuple[str, dict]] = []
+    done = {"a": 0, "b": 0}
+    sides = [Turns(name, lambda name=name: done[name]) for name in done]
+
+    async def client(side: Turns) -> None:
+        while True:
+            async with side.step() as going:
+                if not going:
+                    return
+                if any(n for other, n in in_flight.items() if other != side.name):
+                    overlaps.append((side.name, dict(in_flight)))
+                in_flight[side.name] += 1
+                await asyncio.sleep(0.004)
+                in_flight[side.name] -= 1
+                done[side.name] += 1
+
+    async def compared() -> None:
+        await asyncio.gather(*(client(side) for side in sides for _ in range(3)),
+                             take_turns(sides, rounds=3, slice_s=0.05))
+
+    asyncio.run(compared())
+    assert overlaps == [], "a side sent while another's requests were in flight"
+    for side in sides:
+        assert len(side.rates) == 3 and all(rate > 0 for rate in side.rates), side.rates

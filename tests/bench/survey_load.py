@@ -1,13 +1,14 @@
 """The survey's answers against a bare insert, over loopback, on PostgreSQL (and SQLite with
 ``--databases``), 2 workers each.
 
-- **saturated**: ``--clients`` keep-alive clients without pause for ``--seconds``; the survey
+- **saturated**: ``--clients`` keep-alive clients without pause per side: the survey
   (consent, tier 1, every answer), the bare endpoint (tests/bench/bare_insert.py: one INSERT
   per request, awaited as the survey's statements are) and the issue's original bare endpoint
-  (the same INSERT blocking its worker) take turns ``--pairs`` times; answers/s, latency
-  percentiles and the ratio to each bare insert round by round, median quoted. Under
-  saturation latency is concurrency / throughput (Little's law), so the tail is measured open
-  loop:
+  (the same INSERT blocking its worker). Their servers stay up and the sides take turns of
+  ``--slice-s`` seconds, rotated, ``--slices`` rounds (tests/bench/time_slices.py), so every
+  ratio compares moments seconds apart; answers/s per turn, the ratio turn by turn, median
+  quoted, and each side's CPU per answer by party. Under saturation latency is concurrency /
+  throughput (Little's law), so the tail is measured open loop:
 - **dashboard**: open loop at 300 answers/s on a database preloaded with ``--preload``
   finished surveys, alternately without and with a researcher's dashboard polling every
   ``--poll-s`` seconds (every panel the page fetches); p99 compared pair by pair.
@@ -27,8 +28,8 @@
 
 Lost and duplicated answers are counted in the database afterwards (acknowledged vs stored).
 
-    .venv/bin/python tests/bench/survey_load.py [--mode both] [--pairs 5] [--seconds 10]
-        [--clients 50] [--rates 100,500,1000] [--databases postgresql]
+    .venv/bin/python tests/bench/survey_load.py [--mode both] [--slices 20] [--slice-s 1.5]
+        [--seconds 10] [--clients 50] [--rates 100,500,1000] [--databases postgresql]
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ import sys
 import tempfile
 import time
 from collections import deque
-from collections.abc import Callable, Coroutine, Iterator
+from collections.abc import Coroutine, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +62,8 @@ from backend.cookies import RESPONDENT_COOKIE
 from tests.backend.conftest import postgres_schema
 from tests.backend.live import LiveServer
 from tests.bench import process_cpu
-from tests.bench.interleaved import interleaved, interleaved_against
+from tests.bench.interleaved import Comparison, Series, interleaved
+from tests.bench.time_slices import Turns, take_turns
 
 TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
 WORKERS = 2
@@ -128,7 +130,12 @@ class Connection:
         return status, json.loads(data) if data else {}
 
     async def open(self) -> None:
-        """Connect now (a bare respondent's start), not at the first request."""
+        """Connect now (a bare respondent's start), not at the first request; a connection
+        the server closed while it was idle (its keep-alive ran out) is replaced first, as a
+        browser's pool does, rather than sent on and counted as a reset."""
+        if self.reader is not None and self.reader.at_eof():
+            self.close()
+            self.reader = self.writer = None
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection("127.0.0.1", self.port)
 
@@ -262,61 +269,55 @@ def run_load(load: Coroutine[Any, Any, Result]) -> Result:
         gc.collect()
 
 
-# -- saturated ---------------------------------------------------------------------------------
+# -- saturated, in slices ----------------------------------------------------------------------
 
-async def survey_saturated(port: int, clients: int, seconds: float) -> Observed:
-    seen = Observed()
-    deadline = time.perf_counter() + seconds
+async def survey_turns(port: int, clients: int, turns: Turns, seen: Observed) -> None:
+    """``clients`` keep-alive clients without pause while ``turns`` is on, each one respondent
+    after another on a connection of its own: a start (consent, tier 1) or an answer a step."""
 
     async def one_client() -> None:
-        while time.perf_counter() < deadline:
+        while not turns.stopped:
             respondent = Respondent(port)
             try:
-                started = time.perf_counter()
-                await respondent.start()
-                seen.start_latencies.append(time.perf_counter() - started)
-                while respondent.item is not None and time.perf_counter() < deadline:
-                    started = time.perf_counter()
-                    await respondent.answer(seen)
-                    seen.answer_latencies.append(time.perf_counter() - started)
+                async with turns.step() as going:
+                    if not going:
+                        return
+                    await respondent.start()
+                while respondent.item is not None:
+                    async with turns.step() as going:
+                        if not going:
+                            return
+                        await respondent.answer(seen)
             except RESETS:
                 seen.refused += 1  # this respondent gives up; the client starts another
             finally:
                 respondent.client.close()
 
-    started = time.perf_counter()
     await asyncio.gather(*(one_client() for _ in range(clients)))
-    seen.elapsed = time.perf_counter() - started
-    return seen
 
 
-async def bare_saturated(port: int, clients: int, seconds: float, path: str = BARE_PATH
-                         ) -> Observed:
-    seen = Observed()
-    deadline = time.perf_counter() + seconds
+async def bare_turns(port: int, clients: int, path: str, turns: Turns, seen: Observed) -> None:
+    """``clients`` keep-alive clients without pause while ``turns`` is on, an insert a step."""
 
     async def one_client() -> None:
         client, rid, n = Connection(port), secrets.token_hex(16), 0
         try:
-            while time.perf_counter() < deadline:
-                started = time.perf_counter()
-                try:
-                    status = await bare_insert(client, rid, f"s{n}", path)
-                except RESETS:
-                    seen.refused += 1
-                    n += 1
-                    continue
-                seen.answer_latencies.append(time.perf_counter() - started)
+            while True:
+                async with turns.step() as going:
+                    if not going:
+                        return
+                    try:
+                        status = await bare_insert(client, rid, f"s{n}", path)
+                    except RESETS:
+                        seen.refused += 1
+                        status = 0
                 if status == 201:
                     seen.acked.append((rid, f"s{n}"))
                 n += 1
         finally:
             client.close()
 
-    started = time.perf_counter()
     await asyncio.gather(*(one_client() for _ in range(clients)))
-    seen.elapsed = time.perf_counter() - started
-    return seen
 
 
 # -- open loop ---------------------------------------------------------------------------------
@@ -421,11 +422,14 @@ def database(kind: str) -> Iterator[str]:
 
 
 @contextmanager
-def survey_server(url: str, data_dir: Path) -> Iterator[LiveServer]:
+def survey_server(url: str, data_dir: Path, keep_alive_s: int | None = None
+                  ) -> Iterator[LiveServer]:
     # Each simulated respondent is a client of its own, as behind a reverse proxy that sends
     # X-Forwarded-For (the session-start limit then counts each at its default)
     env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
            "DATABASE_URL": url, "FORWARDED_ALLOW_IPS": "127.0.0.1"}
+    if keep_alive_s is not None:
+        env["TIMEOUT_KEEP_ALIVE_S"] = str(keep_alive_s)
     server = LiveServer(env, workers=WORKERS).start()
     try:
         yield server
@@ -434,7 +438,7 @@ def survey_server(url: str, data_dir: Path) -> Iterator[LiveServer]:
 
 
 @contextmanager
-def bare_server(url: str) -> Iterator[LiveServer]:
+def bare_server(url: str, keep_alive_s: int | None = None) -> Iterator[LiveServer]:
     from tests.bench.bare_insert import METADATA
 
     engine = create_engine(url)  # once, before the workers: two creating it at once collide,
@@ -444,6 +448,8 @@ def bare_server(url: str) -> Iterator[LiveServer]:
     server.command = [sys.executable, "-m", "uvicorn", "tests.bench.bare_insert:app",
                       "--port", str(server.port), "--workers", str(WORKERS), "--no-access-log",
                       "--log-level", "warning"]
+    if keep_alive_s is not None:
+        server.command += ["--timeout-keep-alive", str(keep_alive_s)]
     server.start()
     try:
         yield server
@@ -460,72 +466,75 @@ def lost_and_duplicated(url: str, table: str, seen: Observed) -> tuple[int, int]
     return len(set(seen.acked) - unique), len(stored) - len(unique)
 
 
-def measured(label: str, kind: str, run: Callable[[int], Observed], server_for,
-             table: str, lines: list[str], cpu: list[dict[str, float]]) -> float:
-    """One fresh database and server, one load; a line of figures; its answers/s. A run whose
-    server reset more connections than ``BROKEN_RUN_RESETS`` of the answers it acknowledged
-    (a server that came up broken, seen once in many runs) is reported and run again, once."""
-    for attempt in range(2):
-        with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
-            with server_for(url, Path(tmp)) as server:
-                before = process_cpu.snapshot(server.process.pid)
-                seen = run(server.port)
-                seen.cpu = process_cpu.snapshot(server.process.pid).minus(before)
-            lost, duplicated = lost_and_duplicated(url, table, seen)
-        if attempt or seen.refused <= BROKEN_RUN_RESETS * len(seen.acked):
-            break
-        lines.append(f"  - {label}: run again, {seen.refused} connections reset against "
-                     f"{len(seen.acked)} answers acknowledged")
-    lines.append(f"  - {label}: {seen.rate:,.0f} answers/s, answer p50 "
-                 f"{percentile_ms(seen.answer_latencies, 0.5):.1f} ms, p99 "
-                 f"{percentile_ms(seen.answer_latencies, 0.99):.1f} ms; acknowledged "
-                 f"{len(seen.acked)}, lost {lost}, duplicated {duplicated}"
-                 + (f"; {seen.refused} connections reset" if seen.refused else "")
-                 + "; CPU per answer: " + _cpu_us(seen.cpu_per_answer_us()))
-    print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
-    cpu.append(seen.cpu_per_answer_us())
-    return seen.rate
-
-
 def _cpu_us(per_party: dict[str, float]) -> str:
     return ", ".join(f"{party} {per_party[party]:,.0f} µs" for party in process_cpu.PARTIES)
 
 
+SURVEY, BARE, BLOCKING = ("survey", "bare insert",
+                          "bare insert, blocking (the issue's original reference)")
+KEEP_ALIVE_S = 30
+"""Saturated: a side's clients wait through the other sides' turns; their connections must
+outlive that (the service's default closes them after 5 s idle)."""
+
+
 def saturated(kind: str, args) -> list[str]:
     """The survey against the reference (the bare INSERT awaited as the survey's are) and the
-    issue's original, blocking one, in turn ``--pairs`` times; each run on a fresh database
-    and server. The floor is the reference's: against the blocking one, the ratio also
-    measures how the two wait for PostgreSQL, and that one's throughput follows the disk's
-    commit latency rather than the CPU. Each side's CPU per answer, by party, says where the
-    difference goes."""
-    lines: list[str] = []
-    cpu: dict[str, list[dict[str, float]]] = {}
+    issue's original, blocking one (``tests/bench/time_slices.py``): each side's server and
+    database stay up, and the sides take turns of ``--slice-s`` seconds, ``--slices`` rounds.
+    The floor is the reference's: against the blocking one, the ratio also measures how the
+    two wait for PostgreSQL, and that one's throughput follows the disk's commit latency
+    rather than the CPU. Each side's CPU per answer, by party, says where the difference
+    goes; every answer acknowledged must be stored, once."""
+    seen = {name: Observed() for name in (SURVEY, BARE, BLOCKING)}
+    turns = {name: Turns(name, lambda name=name: len(seen[name].acked)) for name in seen}
+    cpu = {name: dict.fromkeys(process_cpu.PARTIES, 0.0) for name in seen}
+    answers = dict.fromkeys(seen, 0)
+    with database(kind) as survey_url, database(kind) as bare_url, \
+            tempfile.TemporaryDirectory() as tmp, \
+            survey_server(survey_url, Path(tmp), KEEP_ALIVE_S) as survey, \
+            bare_server(bare_url, KEEP_ALIVE_S) as bare:
+        server_of = {SURVEY: survey, BARE: bare, BLOCKING: bare}
 
-    def side(label: str, load: Callable[[int], Coroutine[Any, Any, Observed]], server_for,
-             table: str):
-        return label, lambda: measured(label, kind, lambda port: run_load(load(port)),
-                                       server_for, table, lines, cpu.setdefault(label, []))
+        @contextmanager
+        def accounting(side: Turns) -> Iterator[None]:
+            session = server_of[side.name].process.pid
+            before, done = process_cpu.snapshot(session), side.done()
+            yield
+            for party, used in process_cpu.snapshot(session).minus(before).items():
+                cpu[side.name][party] += used
+            answers[side.name] += side.done() - done
 
-    def bare(path: str, label: str):
-        return side(label, lambda port: bare_saturated(port, args.clients, args.seconds, path),
-                    lambda url, _tmp: bare_server(url), "bare_answers")
+        async def load() -> None:
+            await asyncio.gather(
+                survey_turns(survey.port, args.clients, turns[SURVEY], seen[SURVEY]),
+                bare_turns(bare.port, args.clients, BARE_PATH, turns[BARE], seen[BARE]),
+                bare_turns(bare.port, args.clients, BLOCKING_PATH, turns[BLOCKING],
+                           seen[BLOCKING]),
+                take_turns(list(turns.values()), args.slices, args.slice_s, accounting))
 
-    against_reference, against_blocking = interleaved_against(
-        f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, {args.seconds:.0f} s "
-        "each", "answers/s",
-        side("survey", lambda port: survey_saturated(port, args.clients, args.seconds),
-             survey_server, "answers"),
-        [bare(BARE_PATH, "bare insert"),
-         bare(BLOCKING_PATH, "bare insert, blocking (the issue's original reference)")],
-        rounds=args.pairs)
-    return [against_reference.report(SATURATED_FLOOR),
-            against_blocking.report(SATURATED_FLOOR),
-            "- CPU per answer acknowledged, median of the runs (the server's processes, every "
-            "PostgreSQL process, the load generator; 2 cores):",
-            *(f"  - {label}: " + _cpu_us({party: statistics.median(run[party] for run in runs)
-                                          for party in process_cpu.PARTIES})
-              for label, runs in cpu.items()),
-            "- runs in order:", *lines]
+        run_load(load())
+        lost = {SURVEY: lost_and_duplicated(survey_url, "answers", seen[SURVEY])}
+        bare_seen = Observed(acked=seen[BARE].acked + seen[BLOCKING].acked)
+        lost[BARE] = lost[BLOCKING] = lost_and_duplicated(bare_url, "bare_answers", bare_seen)
+    figure = (f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, the sides taking "
+              f"turns of {args.slice_s:g} s, {args.slices} rounds (answers/s per turn)")
+    lines = []
+    for reference in (BARE, BLOCKING):
+        comparison = Comparison(figure + ("" if reference == BARE else f", against {reference}"),
+                                Series(SURVEY, "answers/s", turns[SURVEY].rates),
+                                Series(reference, "answers/s", turns[reference].rates))
+        lines.append(comparison.report(SATURATED_FLOOR))
+    lines.append("- per side over its turns: CPU per answer acknowledged (the server's "
+                 "processes, every PostgreSQL process, the load generator; 2 cores), answers "
+                 "lost and duplicated (every one acknowledged, counted in the database), "
+                 "connections reset:")
+    for name, observed in seen.items():
+        per_answer = {party: used / max(answers[name], 1) * 1e6
+                      for party, used in cpu[name].items()}
+        lost_n, duplicated = lost[name]
+        lines.append(f"  - {name}: {_cpu_us(per_answer)}; lost {lost_n}, duplicated "
+                     f"{duplicated}; {observed.refused} reset")
+    return lines
 
 
 def open_loop_once(kind: str, rate: float, args, bare: bool) -> Observed:
@@ -694,7 +703,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mode", choices=["saturated", "open", "dashboard", "both", "all"],
                         default="all", help="both: saturated and open; all: and dashboard")
-    parser.add_argument("--pairs", type=int, default=5)
+    parser.add_argument("--pairs", type=int, default=5, help="dashboard mode: pairs")
+    parser.add_argument("--slices", type=int, default=20,
+                        help="saturated mode: rounds of turns (one per side)")
+    parser.add_argument("--slice-s", type=float, default=1.5,
+                        help="saturated mode: seconds of one side's turn")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--clients", type=int, default=50)
     parser.add_argument("--rates", default="100,500,750,1000")
