@@ -8,7 +8,6 @@ import argparse
 import asyncio
 import gc
 
-from tests.bench.interleaved import interleaved_against
 from tests.bench.survey_load import (
     database,
     lost_and_duplicated,
@@ -57,20 +56,6 @@ def test_the_saturated_sides_take_turns_and_store_every_answer():
     for side in ("survey", "bare insert", "bare insert, blocking"):
         assert f"  - {side}" in report
     assert report.count("lost 0, duplicated 0; 0 reset") == 3, report
-
-
-def test_sides_take_every_place_in_turn_and_share_our_samples():
-    calls: list[str] = []
-
-    def side(name: str, value: float):
-        return name, lambda: calls.append(name) or value
-
-    against_a, against_b = interleaved_against("figure", "unit", side("ours", 8.0),
-                                               [side("a", 10.0), side("b", 4.0)], rounds=3)
-    assert calls == ["ours", "a", "b", "a", "b", "ours", "b", "ours", "a"]
-    assert against_a.ours is against_b.ours and against_a.ours.values == [8.0] * 3
-    assert against_a.ratios == [0.8] * 3 and against_b.median_ratio == 2.0
-    assert "against b" in against_b.figure and "against" not in against_a.figure
 
 
 def test_turns_run_one_side_at_a_time_and_drain_it_before_the_next():

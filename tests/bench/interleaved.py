@@ -66,24 +66,10 @@ def interleaved(figure: str, unit: str, ours: tuple[str, Callable[[], float]],
                 higher_is_better: bool = True) -> Comparison:
     """Measure ``pairs`` times each, alternating, ours first in even pairs and the reference
     first in odd ones (neither always runs on a warmer machine)."""
-    return interleaved_against(figure, unit, ours, [reference], pairs, higher_is_better)[0]
-
-
-def interleaved_against(figure: str, unit: str, ours: tuple[str, Callable[[], float]],
-                        references: list[tuple[str, Callable[[], float]]], rounds: int,
-                        higher_is_better: bool = True) -> list[Comparison]:
-    """Ours against several references, each measured ``rounds`` times in turn; the order
-    rotates by one each round, so every side takes every place. One comparison per reference
-    (titled ``figure`` for the first, with the reference's name for the others), sharing our
-    samples: round by round, ours and each reference ran minutes apart at most."""
-    mine = Series(ours[0], unit)
-    comparisons = [Comparison(figure if i == 0 else f"{figure}, against {name}", mine,
-                              Series(name, unit), higher_is_better)
-                   for i, (name, _) in enumerate(references)]
-    sides = [(mine, ours[1]), *((c.reference, measure)
-                                for c, (_, measure) in zip(comparisons, references, strict=True))]
-    for turn in range(rounds):
-        shift = turn % len(sides)
-        for series, measure in sides[shift:] + sides[:shift]:
+    comparison = Comparison(figure, Series(ours[0], unit), Series(reference[0], unit),
+                            higher_is_better)
+    for pair in range(pairs):
+        order = [(comparison.ours, ours[1]), (comparison.reference, reference[1])]
+        for series, measure in order if pair % 2 == 0 else reversed(order):
             series.values.append(measure())
-    return comparisons
+    return comparison

@@ -3,7 +3,7 @@ database, the load generator — read from /proc (Linux), so a bench can say whe
 CPU went, not only how many answers a second came out.
 
 On 2 shared cores the parties take CPU from each other: a heavier load generator leaves the
-server less. Throughput also swings with the machine's moment; CPU per answer swings less.
+server less, so its share is shown beside the server's and the database's.
 """
 
 from __future__ import annotations

@@ -53,7 +53,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-import uvloop
 from sqlalchemy import create_engine, text
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -156,11 +155,6 @@ class Observed:
     """Answers acknowledged while measuring, where ``acked`` also holds a warm-up's."""
     unready: int = 0
     """Open loop: answers that found no respondent started ahead and waited for a start."""
-    cpu: dict[str, float] = field(default_factory=dict)
-    """CPU seconds each party used during the load (``process_cpu.PARTIES``)."""
-
-    def cpu_per_answer_us(self) -> dict[str, float]:
-        return {party: used / len(self.acked) * 1e6 for party, used in self.cpu.items()}
 
     @property
     def rate(self) -> float:
@@ -254,16 +248,14 @@ Result = TypeVar("Result")
 
 
 def run_load(load: Coroutine[Any, Any, Result]) -> Result:
-    """Run one load on uvloop, as the servers run, with this process's garbage collector held
-    off. The load generator shares the 2 cores with the server it measures, so its own CPU
-    per request is taken from the server (uvloop halves the event loop's share of it). Its
-    full collections took 150-200 ms once the process held a few runs' results, and every
-    request in flight then waited for the load generator, not the server: one in a 10 s run
-    made the run's p99. The collector runs before the load instead, and after it."""
+    """Run one load with this process's garbage collector held off. Its full collections took
+    150-200 ms once the process held a few runs' results, and every request in flight then
+    waited for the load generator, not the server: one in a 10 s run made the run's p99. The
+    collector runs before the load instead, and after it."""
     gc.collect()
     gc.disable()
     try:
-        return uvloop.run(load)
+        return asyncio.run(load)
     finally:
         gc.enable()
         gc.collect()
