@@ -9,6 +9,7 @@ import asyncio
 import gc
 
 from tests.bench.survey_load import (
+    START_RESERVE,
     database,
     lost_and_duplicated,
     run_load,
@@ -22,17 +23,19 @@ from tests.bench.time_slices import Turns, take_turns
 def test_the_open_loop_starts_respondents_ahead_and_stores_every_answer(tmp_path):
     with database("postgresql") as url:
         with survey_server(url, tmp_path) as server:
-            # a warm-up of at most a dozen arrivals draws at most a dozen respondents, fewer
-            # than 180 answers need: some are drawn, and their replacements timed, measured
-            seen = run_load(survey_open_loop(server.port, rate=60.0, seconds=3.0, seed=3,
-                                             warmup_s=0.2))
+            # a second of warm-up: the fresh server's first requests took 100-150 ms
+            seen = run_load(survey_open_loop(server.port, rate=60.0, seconds=2.0, seed=3,
+                                             warmup_s=1.0))
+            # without a warm-up every start is measured: the reserve's, at the outset
+            timed = run_load(survey_open_loop(server.port, rate=60.0, seconds=0.5, seed=4))
         lost, duplicated = lost_and_duplicated(url, "answers", seen)
+        assert lost_and_duplicated(url, "answers", timed) == (0, duplicated)
     assert (lost, duplicated) == (0, 0)
-    assert seen.refused == 0
+    assert seen.refused == timed.refused == 0
     assert seen.unready == 0, "at 60 answers/s every first answer finds a respondent started"
-    assert len(seen.answer_latencies) == seen.measured > 90
-    # every respondent drawn from the reserve was replaced by a start, timed on its own
-    assert len(seen.start_latencies) > 0
+    assert len(seen.answer_latencies) == seen.measured > 60
+    # the reserve was started ahead, and each start timed on its own from its launch
+    assert len(timed.start_latencies) >= START_RESERVE
     assert gc.isenabled()
 
 
