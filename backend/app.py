@@ -24,8 +24,14 @@ from backend.api import (
     survey_routes,
     vocabulary_routes,
 )
+from backend.api.hot_path import HotPath
 from backend.api.pages import FRONTEND_DIR, policy_refusal
-from backend.async_statements import AsyncStatements, ConnectionLost
+from backend.async_statements import (
+    CONNECTION_LOST,
+    RETRY_AFTER_S,
+    AsyncStatements,
+    ConnectionLost,
+)
 from backend.db import LoopConnection, autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
@@ -107,6 +113,9 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
         if engine.dialect.name == "postgresql" else None)
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
+    if app.state.answer_statements is not None:  # PostgreSQL: last added, so outermost
+        app.add_middleware(HotPath, handlers=survey_routes.HOT_HANDLERS,
+                           max_body=settings.max_body_bytes, https=settings.https)
 
     @app.exception_handler(SurveyError)
     async def _survey_error(_: Request, exc: SurveyError) -> JSONResponse:
@@ -128,16 +137,16 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     async def _database_error(_: Request, exc: DBAPIError) -> JSONResponse:
         if exc.connection_invalidated:
             log.warning("database connection lost; request refused for retry")
-            return JSONResponse({"detail": "database: connection lost, please retry"},
-                                status_code=503, headers={"Retry-After": "1"})
+            return JSONResponse({"detail": CONNECTION_LOST}, status_code=503,
+                                headers={"Retry-After": str(RETRY_AFTER_S)})
         log.exception("database error")
         return JSONResponse({"detail": "internal error"}, status_code=500)
 
     @app.exception_handler(ConnectionLost)
     async def _connection_lost(_: Request, exc: ConnectionLost) -> JSONResponse:
         log.warning("database connection lost; request refused for retry")
-        return JSONResponse({"detail": "database: connection lost, please retry"},
-                            status_code=503, headers={"Retry-After": "1"})
+        return JSONResponse({"detail": CONNECTION_LOST}, status_code=503,
+                            headers={"Retry-After": str(RETRY_AFTER_S)})
 
     @app.exception_handler(Exception)
     async def _unexpected(_: Request, exc: Exception) -> JSONResponse:

@@ -24,6 +24,11 @@ class ConnectionLost(Exception):
     """The database dropped the connection mid-statement: the request may be retried."""
 
 
+CONNECTION_LOST = "database: connection lost, please retry"
+"""What a request that met a dropped connection is refused with (503, ``Retry-After``)."""
+RETRY_AFTER_S = 1
+
+
 def libpq_url(sqlalchemy_url: str) -> str:
     """The same database as a libpq URI (``postgresql+psycopg://`` without the driver)."""
     url = make_url(sqlalchemy_url).set(drivername="postgresql")

@@ -54,9 +54,26 @@ def same_origin(origin: str, scheme: str, host: str) -> bool:
     return parts.scheme == scheme and parts.netloc == host
 
 
+def cross_site(scope: Scope, https: bool) -> bool:
+    """An unsafe request whose Origin is another site's (refused, CSRF): a browser always sends
+    Origin on cross-site POSTs, and ours must match the Host."""
+    if scope["method"] not in UNSAFE_METHODS:
+        return False
+    headers = dict(scope.get("headers") or [])
+    if b"origin" not in headers:
+        return False
+    scheme = "https" if https else scope.get("scheme", "http")
+    return not same_origin(headers[b"origin"].decode("latin-1"), scheme,
+                           headers.get(b"host", b"").decode("latin-1"))
+
+
+def added_headers(path: str) -> list[tuple[bytes, bytes]]:
+    """The headers every response to ``path`` carries besides its own."""
+    return [*COMMON_HEADERS, (b"content-security-policy", content_security_policy(path).encode())]
+
+
 class SecurityHeaders:
-    """ASGI middleware adding the headers, and refusing cross-origin unsafe requests (CSRF):
-    a browser always sends Origin on cross-site POSTs, and ours must match the Host."""
+    """ASGI middleware adding the headers, and refusing cross-origin unsafe requests."""
 
     def __init__(self, app: ASGIApp, https: bool = False) -> None:
         self.app = app
@@ -67,16 +84,11 @@ class SecurityHeaders:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        headers = dict(scope.get("headers") or [])
-        if scope["method"] in UNSAFE_METHODS and b"origin" in headers:
-            scheme = "https" if self.https else scope.get("scheme", "http")
-            if not same_origin(headers[b"origin"].decode("latin-1"), scheme,
-                               headers.get(b"host", b"").decode("latin-1")):
-                await _refuse_cross_site(send)
-                return
+        if cross_site(scope, self.https):
+            await _refuse_cross_site(send)
+            return
         path = scope["path"]
-        added = [*COMMON_HEADERS, (b"content-security-policy",
-                                   content_security_policy(path).encode())]
+        added = added_headers(path)
         researchers = path.startswith(RESEARCHER_PREFIXES)
 
         async def send_with_headers(message: Message) -> None:

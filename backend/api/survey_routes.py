@@ -8,13 +8,17 @@ a dilemma's replays into the reply to its answer.
 
 from __future__ import annotations
 
+import json
+import logging
 from functools import lru_cache
 from pathlib import Path
+from typing import TypeVar
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import Connection
 from starlette.concurrency import run_in_threadpool
+from starlette.types import Scope
 
 from backend import survey
 from backend.api.deps import (
@@ -31,7 +35,13 @@ from backend.api.deps import (
     require_respondent,
     respondent_id_from_cookie,
 )
-from backend.async_statements import AsyncStatements
+from backend.api.hot_path import HotHandler, HotReply
+from backend.async_statements import (
+    CONNECTION_LOST,
+    RETRY_AFTER_S,
+    AsyncStatements,
+    ConnectionLost,
+)
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
@@ -65,6 +75,8 @@ from backend.study_catalog import known_scenarios, known_version
 from backend.survey import RespondentState
 
 router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
+log = logging.getLogger("backend")
+ModelT = TypeVar("ModelT", bound=BaseModel)
 
 
 def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
@@ -141,6 +153,29 @@ async def start_session(body: SessionStart, request: Request, response: Response
     return _session_out(respondent)
 
 
+async def hot_session(scope: Scope, body: bytes) -> HotReply | None:
+    """``start_session`` beneath FastAPI (backend.api.hot_path) for a new browser: one without
+    a valid cookie, whose consent starts a respondent."""
+    request = Request(scope)
+    settings, items = hot_path_context(request)
+    start = _valid(SessionStart, body)
+    if start is None or respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                              settings.secret_key) is not None:
+        return None
+    address = request.client.host if request.client else "unknown"
+    try:
+        respondent = await _new_session(request, request.app.state.answer_statements, start,
+                                        settings, items, address)
+    except survey.SurveyError as refusal:
+        return HotReply(refusal.status, json.dumps({"detail": refusal.message}).encode())
+    except ConnectionLost:
+        return _connection_lost()
+    cookie = Response()
+    _set_respondent_cookie(cookie, respondent_token(respondent.id, settings.secret_key), settings)
+    return HotReply(status.HTTP_201_CREATED, _session_out(respondent).model_dump_json().encode(),
+                    tuple(h for h in cookie.raw_headers if h[0] == b"set-cookie"))
+
+
 @router.get("/session", response_model=SessionOut)
 async def get_session_state(respondent: RespondentDep) -> SessionOut:
     return _session_out(respondent)
@@ -164,16 +199,67 @@ async def submit_tier1(body: Tier1, request: Request) -> Tier1Out:
         return respondent
 
     statements = request.app.state.answer_statements
-    row = None if statements is None else await statements.fetchone(
-        survey.TIER1, survey.tier1_params(respondent_id_from_cookie(request, settings),
-                                          body.model_dump()))
+    if statements is None or TIER1_ROW in request.scope:  # SQLite, or the hot handler ran it
+        row = request.scope.get(TIER1_ROW)
+    else:
+        row = await statements.fetchone(survey.TIER1, survey.tier1_params(
+            respondent_id_from_cookie(request, settings), body.model_dump()))
     if row is not None:
-        with loop_connection(request) as connection:
-            respondent = survey.tier1_outcome(connection, row, items)
-    else:  # SQLite, or a refusal to explain
-        respondent = await off_loop(request, store)
+        return _tier1_out(request, row, settings, items)
+    return _tier1_reply(await off_loop(request, store), settings, items)  # SQLite, or a refusal
+
+
+TIER1_ROW = "dilemma_lab.tier1_row"
+"""Scope key: ``survey.TIER1``'s row, already fetched by ``hot_tier1`` (None: no respondent
+stored it), so that the route does not run the statement again."""
+
+
+def _tier1_out(request: Request, row: tuple, settings: Settings, items: dict) -> Tier1Out:
+    with loop_connection(request) as connection:
+        respondent = survey.tier1_outcome(connection, row, items)
+    return _tier1_reply(respondent, settings, items)
+
+
+def _tier1_reply(respondent: RespondentState, settings: Settings, items: dict) -> Tier1Out:
     return Tier1Out(**_session_out(respondent).model_dump(),
                     next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
+
+
+async def hot_tier1(scope: Scope, body: bytes) -> HotReply | None:
+    """``submit_tier1`` beneath FastAPI (backend.api.hot_path) when tier 1 is stored."""
+    request = Request(scope)
+    settings, items = hot_path_context(request)
+    tier1 = _valid(Tier1, body)
+    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                          settings.secret_key)
+    if tier1 is None or respondent_id is None:
+        return None
+    try:
+        row = await request.app.state.answer_statements.fetchone(
+            survey.TIER1, survey.tier1_params(respondent_id, tier1.model_dump()))
+    except ConnectionLost:
+        return _connection_lost()
+    if row is None:
+        scope[TIER1_ROW] = row
+        return None
+    return HotReply(status.HTTP_200_OK,
+                    _tier1_out(request, row, settings, items).model_dump_json().encode())
+
+
+def _valid(model: type[ModelT], body: bytes) -> ModelT | None:
+    """The body as ``model``, as FastAPI would validate it (JSON, then the model); None for
+    anything FastAPI would refuse, which it then refuses with its message."""
+    try:
+        return model.model_validate(json.loads(body))
+    except ValueError:  # not JSON, not UTF-8, or not the model (ValidationError)
+        return None
+
+
+def _connection_lost() -> HotReply:
+    log.warning("database connection lost; request refused for retry")
+    return HotReply(status.HTTP_503_SERVICE_UNAVAILABLE,
+                    json.dumps({"detail": CONNECTION_LOST}).encode(),
+                    ((b"retry-after", str(RETRY_AFTER_S).encode()),))
 
 
 @router.get("/next", response_model=NextOut)
@@ -220,24 +306,43 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
     statements = request.app.state.answer_statements
     params = None if statements is None else survey.in_turn_params(
         respondent_id, items, body.scenario_id, body.option_id, body.time_to_answer_ms)
-    row = await statements.fetchone(survey.IN_TURN, params) if params is not None else None
-    if row is not None and row[0] is not None:  # stored
-        with loop_connection(request) as connection:
-            in_turn = survey.in_turn_outcome(connection, row, items, body.scenario_id,
-                                             body.option_id)
-        recorded, respondent = in_turn.recorded, in_turn.respondent
+    if params is None or IN_TURN_ROW in request.scope:  # or the hot handler ran it
+        row = request.scope.get(IN_TURN_ROW)
     else:
-        def decide(connection: Connection) -> tuple[survey.Recorded, RespondentState]:
-            respondent = require_respondent(
-                survey.in_turn_outcome(connection, row, items, body.scenario_id,
-                                       body.option_id).respondent if params is not None
-                else survey.load_respondent(connection, respondent_id, items))
-            return survey.record_answer(connection, respondent, items, body.scenario_id,
-                                        body.option_id, body.time_to_answer_ms), respondent
+        row = await statements.fetchone(survey.IN_TURN, params)
+    if row is not None and row[0] is not None:  # stored
+        return await _stored_answer_out(request, row, body, settings, items)
 
-        recorded, respondent = await off_loop(request, decide)
+    def decide(connection: Connection) -> tuple[survey.Recorded, RespondentState]:
+        respondent = require_respondent(
+            survey.in_turn_outcome(connection, row, items, body.scenario_id,
+                                   body.option_id).respondent if params is not None
+            else survey.load_respondent(connection, respondent_id, items))
+        return survey.record_answer(connection, respondent, items, body.scenario_id,
+                                    body.option_id, body.time_to_answer_ms), respondent
+
+    recorded, respondent = await off_loop(request, decide)
     if recorded.duplicate:
         response.status_code = status.HTTP_200_OK
+    return await _answer_out(request, recorded, respondent, settings, items)
+
+
+IN_TURN_ROW = "dilemma_lab.in_turn_row"
+"""Scope key: ``survey.IN_TURN``'s row, already fetched by ``hot_answer`` (the answer was not
+stored: the row carries the respondent, or is None), so that the route decides with it instead
+of running the statement again."""
+
+
+async def _stored_answer_out(request: Request, row: tuple, body: AnswerIn, settings: Settings,
+                             items: dict) -> AnswerOut:
+    with loop_connection(request) as connection:
+        in_turn = survey.in_turn_outcome(connection, row, items, body.scenario_id,
+                                         body.option_id)
+    return await _answer_out(request, in_turn.recorded, in_turn.respondent, settings, items)
+
+
+async def _answer_out(request: Request, recorded: survey.Recorded,
+                      respondent: RespondentState, settings: Settings, items: dict) -> AnswerOut:
     replays: list[PolicyReplay] = []
     if settings.replays_after == "each" and not items[recorded.scenario_id].attention_check:
         replays = await run_in_threadpool(dilemma_replays, request.app.state.sessions,
@@ -248,6 +353,29 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
                      done=survey.finished(respondent),
                      next=_next_out(respondent, items, recorded.next_id, settings),
                      replays=replays)
+
+
+async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
+    """``submit_answer`` beneath FastAPI (backend.api.hot_path) when the answer is stored in
+    turn: most answers."""
+    request = Request(scope)
+    settings, items = hot_path_context(request)
+    answer = _valid(AnswerIn, body)
+    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
+                                          settings.secret_key)
+    params = None if answer is None or respondent_id is None else survey.in_turn_params(
+        respondent_id, items, answer.scenario_id, answer.option_id, answer.time_to_answer_ms)
+    if params is None:
+        return None
+    try:
+        row = await request.app.state.answer_statements.fetchone(survey.IN_TURN, params)
+    except ConnectionLost:
+        return _connection_lost()
+    if row is None or row[0] is None:
+        scope[IN_TURN_ROW] = row
+        return None
+    out = await _stored_answer_out(request, row, answer, settings, items)
+    return HotReply(status.HTTP_201_CREATED, out.model_dump_json().encode())
 
 
 @router.get("/survey-replays/{scenario_id}", response_model=list[PolicyReplay],
@@ -378,6 +506,11 @@ async def withdraw(response: Response, connection: SurveyConnectionDep,
     return WithdrawnOut(withdrawn=True, answers_deleted=answers)
 
 
+HOT_HANDLERS: dict[tuple[str, str], HotHandler] = {
+    ("POST", "/api/answers"): hot_answer, ("POST", "/api/tier1"): hot_tier1,
+    ("POST", "/api/session"): hot_session}
+"""The survey's requests answered beneath FastAPI when they are plain (backend.api.hot_path):
+every request of a respondent who goes straight through."""
 HOT_PATHS = ("/api/answers", "/api/tier1", "/api/session")
 """Matched first: routes are tried in order, and trying the ones before an answer's took 53 µs
 of each request under cProfile, 19 µs after (tests/bench/answer_cpu.py --profile)."""
