@@ -21,6 +21,7 @@ from backend.api import (
     health,
     pages,
     replay_routes,
+    survey_hot,
     survey_routes,
     vocabulary_routes,
 )
@@ -114,7 +115,7 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
     if app.state.answer_statements is not None:  # PostgreSQL: last added, so outermost
-        app.add_middleware(HotPath, handlers=survey_routes.HOT_HANDLERS,
+        app.add_middleware(HotPath, handlers=survey_hot.HOT_HANDLERS,
                            max_body=settings.max_body_bytes, https=settings.https)
 
     @app.exception_handler(SurveyError)

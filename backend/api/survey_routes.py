@@ -8,17 +8,13 @@ a dilemma's replays into the reply to its answer.
 
 from __future__ import annotations
 
-import json
-import logging
 from functools import lru_cache
 from pathlib import Path
-from typing import TypeVar
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import Connection
 from starlette.concurrency import run_in_threadpool
-from starlette.types import Scope
 
 from backend import survey
 from backend.api.deps import (
@@ -35,13 +31,7 @@ from backend.api.deps import (
     require_respondent,
     respondent_id_from_cookie,
 )
-from backend.api.hot_path import HotHandler, HotReply
-from backend.async_statements import (
-    CONNECTION_LOST,
-    RETRY_AFTER_S,
-    AsyncStatements,
-    ConnectionLost,
-)
+from backend.async_statements import AsyncStatements
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
@@ -75,16 +65,14 @@ from backend.study_catalog import known_scenarios, known_version
 from backend.survey import RespondentState
 
 router = APIRouter(prefix="/api", tags=["survey"], responses=refusals(401))
-log = logging.getLogger("backend")
-ModelT = TypeVar("ModelT", bound=BaseModel)
 
 
-def _set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
+def set_respondent_cookie(response: Response, value: str, settings: Settings) -> None:
     response.set_cookie(RESPONDENT_COOKIE, value, max_age=settings.cookie_max_age_days * 86_400,
                         httponly=True, samesite="lax", secure=settings.https, path="/")
 
 
-def _session_out(respondent: RespondentState) -> SessionOut:
+def session_out(respondent: RespondentState) -> SessionOut:
     return SessionOut(stage=survey.stage(respondent), locale=respondent.locale,
                       answered=len(respondent.answers), total=len(respondent.item_order))
 
@@ -92,7 +80,7 @@ def _session_out(respondent: RespondentState) -> SessionOut:
 TOO_MANY_STARTS = "session: too many new sessions from this address; try again in a minute"
 
 
-async def _new_session(request: Request, statements: AsyncStatements, body: SessionStart,
+async def new_session(request: Request, statements: AsyncStatements, body: SessionStart,
                        settings: Settings, items: dict, address: str) -> RespondentState:
     """A new respondent in one awaited statement (``survey.START``: the address's limit checked
     and the respondent stored together)."""
@@ -144,48 +132,25 @@ async def start_session(body: SessionStart, request: Request, response: Response
                                                    settings.secret_key) is not None:
         respondent, started = await off_loop(request, begin)  # SQLite, or maybe a resumption
     else:  # a new browser
-        respondent, started = await _new_session(request, statements, body, settings, items,
+        respondent, started = await new_session(request, statements, body, settings, items,
                                                  address), True
     if not started:
         response.status_code = status.HTTP_200_OK
-        return _session_out(respondent)
-    _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
-    return _session_out(respondent)
-
-
-async def hot_session(scope: Scope, body: bytes) -> HotReply | None:
-    """``start_session`` beneath FastAPI (backend.api.hot_path) for a new browser: one without
-    a valid cookie, whose consent starts a respondent."""
-    request = Request(scope)
-    settings, items = hot_path_context(request)
-    start = _valid(SessionStart, body)
-    if start is None or respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                              settings.secret_key) is not None:
-        return None
-    address = request.client.host if request.client else "unknown"
-    try:
-        respondent = await _new_session(request, request.app.state.answer_statements, start,
-                                        settings, items, address)
-    except survey.SurveyError as refusal:
-        return HotReply(refusal.status, json.dumps({"detail": refusal.message}).encode())
-    except ConnectionLost:
-        return _connection_lost()
-    cookie = Response()
-    _set_respondent_cookie(cookie, respondent_token(respondent.id, settings.secret_key), settings)
-    return HotReply(status.HTTP_201_CREATED, _session_out(respondent).model_dump_json().encode(),
-                    tuple(h for h in cookie.raw_headers if h[0] == b"set-cookie"))
+        return session_out(respondent)
+    set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key), settings)
+    return session_out(respondent)
 
 
 @router.get("/session", response_model=SessionOut)
 async def get_session_state(respondent: RespondentDep) -> SessionOut:
-    return _session_out(respondent)
+    return session_out(respondent)
 
 
 @router.post("/locale", response_model=SessionOut)
 async def set_locale(body: LocaleIn, connection: SurveyConnectionDep,
                      respondent: RespondentDep) -> SessionOut:
     survey.set_locale(connection, respondent, body.locale)
-    return _session_out(respondent)
+    return session_out(respondent)
 
 
 @router.post("/tier1", response_model=Tier1Out)
@@ -205,61 +170,24 @@ async def submit_tier1(body: Tier1, request: Request) -> Tier1Out:
         row = await statements.fetchone(survey.TIER1, survey.tier1_params(
             respondent_id_from_cookie(request, settings), body.model_dump()))
     if row is not None:
-        return _tier1_out(request, row, settings, items)
+        return tier1_out(request, row, settings, items)
     return _tier1_reply(await off_loop(request, store), settings, items)  # SQLite, or a refusal
 
 
 TIER1_ROW = "dilemma_lab.tier1_row"
-"""Scope key: ``survey.TIER1``'s row, already fetched by ``hot_tier1`` (None: no respondent
-stored it), so that the route does not run the statement again."""
+"""Scope key: ``survey.TIER1``'s row, already fetched by ``survey_hot.hot_tier1`` (None: no
+respondent stored it), so that the route does not run the statement again."""
 
 
-def _tier1_out(request: Request, row: tuple, settings: Settings, items: dict) -> Tier1Out:
+def tier1_out(request: Request, row: tuple, settings: Settings, items: dict) -> Tier1Out:
     with loop_connection(request) as connection:
         respondent = survey.tier1_outcome(connection, row, items)
     return _tier1_reply(respondent, settings, items)
 
 
 def _tier1_reply(respondent: RespondentState, settings: Settings, items: dict) -> Tier1Out:
-    return Tier1Out(**_session_out(respondent).model_dump(),
+    return Tier1Out(**session_out(respondent).model_dump(),
                     next=_next_out(respondent, items, survey.next_item_id(respondent), settings))
-
-
-async def hot_tier1(scope: Scope, body: bytes) -> HotReply | None:
-    """``submit_tier1`` beneath FastAPI (backend.api.hot_path) when tier 1 is stored."""
-    request = Request(scope)
-    settings, items = hot_path_context(request)
-    tier1 = _valid(Tier1, body)
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
-    if tier1 is None or respondent_id is None:
-        return None
-    try:
-        row = await request.app.state.answer_statements.fetchone(
-            survey.TIER1, survey.tier1_params(respondent_id, tier1.model_dump()))
-    except ConnectionLost:
-        return _connection_lost()
-    if row is None:
-        scope[TIER1_ROW] = row
-        return None
-    return HotReply(status.HTTP_200_OK,
-                    _tier1_out(request, row, settings, items).model_dump_json().encode())
-
-
-def _valid(model: type[ModelT], body: bytes) -> ModelT | None:
-    """The body as ``model``, as FastAPI would validate it (JSON, then the model); None for
-    anything FastAPI would refuse, which it then refuses with its message."""
-    try:
-        return model.model_validate(json.loads(body))
-    except ValueError:  # not JSON, not UTF-8, or not the model (ValidationError)
-        return None
-
-
-def _connection_lost() -> HotReply:
-    log.warning("database connection lost; request refused for retry")
-    return HotReply(status.HTTP_503_SERVICE_UNAVAILABLE,
-                    json.dumps({"detail": CONNECTION_LOST}).encode(),
-                    ((b"retry-after", str(RETRY_AFTER_S).encode()),))
 
 
 @router.get("/next", response_model=NextOut)
@@ -311,7 +239,7 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
     else:
         row = await statements.fetchone(survey.IN_TURN, params)
     if row is not None and row[0] is not None:  # stored
-        return await _stored_answer_out(request, row, body, settings, items)
+        return await stored_answer_out(request, row, body, settings, items)
 
     def decide(connection: Connection) -> tuple[survey.Recorded, RespondentState]:
         respondent = require_respondent(
@@ -328,12 +256,12 @@ async def submit_answer(body: AnswerIn, request: Request, response: Response) ->
 
 
 IN_TURN_ROW = "dilemma_lab.in_turn_row"
-"""Scope key: ``survey.IN_TURN``'s row, already fetched by ``hot_answer`` (the answer was not
-stored: the row carries the respondent, or is None), so that the route decides with it instead
-of running the statement again."""
+"""Scope key: ``survey.IN_TURN``'s row, already fetched by ``survey_hot.hot_answer`` (the
+answer was not stored: the row carries the respondent, or is None), so that the route decides
+with it instead of running the statement again."""
 
 
-async def _stored_answer_out(request: Request, row: tuple, body: AnswerIn, settings: Settings,
+async def stored_answer_out(request: Request, row: tuple, body: AnswerIn, settings: Settings,
                              items: dict) -> AnswerOut:
     with loop_connection(request) as connection:
         in_turn = survey.in_turn_outcome(connection, row, items, body.scenario_id,
@@ -353,29 +281,6 @@ async def _answer_out(request: Request, recorded: survey.Recorded,
                      done=survey.finished(respondent),
                      next=_next_out(respondent, items, recorded.next_id, settings),
                      replays=replays)
-
-
-async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
-    """``submit_answer`` beneath FastAPI (backend.api.hot_path) when the answer is stored in
-    turn: most answers."""
-    request = Request(scope)
-    settings, items = hot_path_context(request)
-    answer = _valid(AnswerIn, body)
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
-    params = None if answer is None or respondent_id is None else survey.in_turn_params(
-        respondent_id, items, answer.scenario_id, answer.option_id, answer.time_to_answer_ms)
-    if params is None:
-        return None
-    try:
-        row = await request.app.state.answer_statements.fetchone(survey.IN_TURN, params)
-    except ConnectionLost:
-        return _connection_lost()
-    if row is None or row[0] is None:
-        scope[IN_TURN_ROW] = row
-        return None
-    out = await _stored_answer_out(request, row, answer, settings, items)
-    return HotReply(status.HTTP_201_CREATED, out.model_dump_json().encode())
 
 
 @router.get("/survey-replays/{scenario_id}", response_model=list[PolicyReplay],
@@ -487,9 +392,9 @@ async def resume(body: ResumeIn, response: Response, connection: SurveyConnectio
                                       "progress; resuming the link gives it up (send "
                                       "replace: true)")
     rotate_resume_link(connection, respondent.id)  # the link is spent; the page shows the next
-    _set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key),
+    set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key),
                            settings)
-    return _session_out(respondent)
+    return session_out(respondent)
 
 
 class WithdrawnOut(BaseModel):
@@ -506,11 +411,6 @@ async def withdraw(response: Response, connection: SurveyConnectionDep,
     return WithdrawnOut(withdrawn=True, answers_deleted=answers)
 
 
-HOT_HANDLERS: dict[tuple[str, str], HotHandler] = {
-    ("POST", "/api/answers"): hot_answer, ("POST", "/api/tier1"): hot_tier1,
-    ("POST", "/api/session"): hot_session}
-"""The survey's requests answered beneath FastAPI when they are plain (backend.api.hot_path):
-every request of a respondent who goes straight through."""
 HOT_PATHS = ("/api/answers", "/api/tier1", "/api/session")
 """Matched first: routes are tried in order, and trying the ones before an answer's took 53 µs
 of each request under cProfile, 19 µs after (tests/bench/answer_cpu.py --profile)."""
