@@ -8,25 +8,31 @@ import json
 from collections.abc import Iterator
 
 import fastapi.routing
+import psycopg
 import pytest
 from fastapi.responses import JSONResponse
 from fastapi.testclient import TestClient
 
 from backend.api.hot_path import HotPath
 from backend.app import create_app
+from backend.async_statements import CONNECTION_LOST
 from backend.schemas import AnswerOut, SessionOut, Tier1Out
-from tests.backend.conftest import postgres_schema
+from tests.backend.conftest import POSTGRES_DSN, postgres_schema
 from tests.backend.helpers import TIER1
 
 SKIPPED = {"content-length", "set-cookie", "date", "server"}
 """Headers that differ between any two replies."""
 
 
+APPLICATION_NAME = "dilemma-hot-path-test"
+
+
 @pytest.fixture
 def database_url() -> Iterator[str]:
     """PostgreSQL only: the hot path serves its awaited statements (on SQLite the routes
-    answer everything, last test)."""
-    yield from postgres_schema()
+    answer everything, last test); its connections named, to be cut."""
+    for url in postgres_schema():
+        yield url + f"&application_name={APPLICATION_NAME}"
 
 
 @pytest.fixture
@@ -104,6 +110,22 @@ def test_whatever_is_not_plain_gets_the_routes_answer(client, through_routes):
                           headers={"content-type": "application/json; charset=utf-8"})
     assert charset.status_code == 201, "a content type with parameters goes to the route"
     assert through_routes == ["route"], "the refusals are raised, not serialised"
+
+
+def test_an_answer_that_meets_a_dropped_connection_is_refused_for_retry(app):
+    with TestClient(app) as client:  # one event loop: the statements' connections are kept
+        client.post("/api/session", json={"consent": True})
+        body = first_option(client.post("/api/tier1", json=TIER1).json())
+        with psycopg.connect(POSTGRES_DSN, autocommit=True) as conn:
+            assert conn.execute("SELECT count(pg_terminate_backend(pid)) FROM "
+                                "pg_stat_activity WHERE application_name = %s",
+                                (APPLICATION_NAME,)).fetchone()[0]
+        refused = client.post("/api/answers", json=body)
+        assert refused.status_code == 503 and refused.headers["retry-after"] == "1"
+        assert refused.json() == {"detail": CONNECTION_LOST}
+        assert "content-security-policy" in refused.headers
+        stored = client.post("/api/answers", json=body)
+        assert stored.status_code == 201 and stored.json()["position"] == 0
 
 
 def test_a_body_longer_than_it_said_is_refused_as_too_large(app, settings):
