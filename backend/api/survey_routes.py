@@ -81,7 +81,7 @@ TOO_MANY_STARTS = "session: too many new sessions from this address; try again i
 
 
 async def new_session(request: Request, statements: AsyncStatements, body: SessionStart,
-                       settings: Settings, items: dict, address: str) -> RespondentState:
+                      settings: Settings, items: dict, address: str) -> RespondentState:
     """A new respondent in one awaited statement (``survey.START``: the address's limit checked
     and the respondent stored together)."""
     if SESSION_STARTS.prune_due():
@@ -133,7 +133,7 @@ async def start_session(body: SessionStart, request: Request, response: Response
         respondent, started = await off_loop(request, begin)  # SQLite, or maybe a resumption
     else:  # a new browser
         respondent, started = await new_session(request, statements, body, settings, items,
-                                                 address), True
+                                                address), True
     if not started:
         response.status_code = status.HTTP_200_OK
         return session_out(respondent)
@@ -393,7 +393,7 @@ async def resume(body: ResumeIn, response: Response, connection: SurveyConnectio
                                       "replace: true)")
     rotate_resume_link(connection, respondent.id)  # the link is spent; the page shows the next
     set_respondent_cookie(response, respondent_token(respondent.id, settings.secret_key),
-                           settings)
+                          settings)
     return session_out(respondent)
 
 
