@@ -458,8 +458,34 @@ def lost_and_duplicated(url: str, table: str, seen: Observed) -> tuple[int, int]
     return len(set(seen.acked) - unique), len(stored) - len(unique)
 
 
-def _cpu_us(per_party: dict[str, float]) -> str:
-    return ", ".join(f"{party} {per_party[party]:,.0f} µs" for party in process_cpu.PARTIES)
+class TurnAccounts:
+    """Each side's CPU by party and answers acknowledged, summed over its turns
+    (``turn`` is ``take_turns``'s ``around``); ``server_of``: side -> its server."""
+
+    def __init__(self, server_of: dict[str, LiveServer]) -> None:
+        self.server_of = server_of
+        self.cpu = {name: dict.fromkeys(process_cpu.PARTIES, 0.0) for name in server_of}
+        self.answers = dict.fromkeys(server_of, 0)
+
+    @contextmanager
+    def turn(self, side: Turns) -> Iterator[None]:
+        session = self.server_of[side.name].process.pid
+        before, done = process_cpu.snapshot(session), side.done()
+        yield
+        for party, used in process_cpu.snapshot(session).minus(before).items():
+            self.cpu[side.name][party] += used
+        self.answers[side.name] += side.done() - done
+
+    def report(self, seen: dict[str, Observed], lost: dict[str, tuple[int, int]]) -> list[str]:
+        """A line per side: CPU per answer by party, answers lost and duplicated, resets."""
+        lines = []
+        for name, observed in seen.items():
+            per_answer = ", ".join(
+                f"{party} {self.cpu[name][party] / max(self.answers[name], 1) * 1e6:,.0f} µs"
+                for party in process_cpu.PARTIES)
+            lines.append(f"  - {name}: {per_answer}; lost {lost[name][0]}, duplicated "
+                         f"{lost[name][1]}; {observed.refused} reset")
+        return lines
 
 
 SURVEY, BARE, BLOCKING = ("survey", "bare insert",
@@ -479,22 +505,11 @@ def saturated(kind: str, args) -> list[str]:
     goes; every answer acknowledged must be stored, once."""
     seen = {name: Observed() for name in (SURVEY, BARE, BLOCKING)}
     turns = {name: Turns(name, lambda name=name: len(seen[name].acked)) for name in seen}
-    cpu = {name: dict.fromkeys(process_cpu.PARTIES, 0.0) for name in seen}
-    answers = dict.fromkeys(seen, 0)
     with database(kind) as survey_url, database(kind) as bare_url, \
             tempfile.TemporaryDirectory() as tmp, \
             survey_server(survey_url, Path(tmp), KEEP_ALIVE_S) as survey, \
             bare_server(bare_url, KEEP_ALIVE_S) as bare:
-        server_of = {SURVEY: survey, BARE: bare, BLOCKING: bare}
-
-        @contextmanager
-        def accounting(side: Turns) -> Iterator[None]:
-            session = server_of[side.name].process.pid
-            before, done = process_cpu.snapshot(session), side.done()
-            yield
-            for party, used in process_cpu.snapshot(session).minus(before).items():
-                cpu[side.name][party] += used
-            answers[side.name] += side.done() - done
+        accounts = TurnAccounts({SURVEY: survey, BARE: bare, BLOCKING: bare})
 
         async def load() -> None:
             await asyncio.gather(
@@ -502,7 +517,7 @@ def saturated(kind: str, args) -> list[str]:
                 bare_turns(bare.port, args.clients, BARE_PATH, turns[BARE], seen[BARE]),
                 bare_turns(bare.port, args.clients, BLOCKING_PATH, turns[BLOCKING],
                            seen[BLOCKING]),
-                take_turns(list(turns.values()), args.slices, args.slice_s, accounting))
+                take_turns(list(turns.values()), args.slices, args.slice_s, accounts.turn))
 
         run_load(load())
         lost = {SURVEY: lost_and_duplicated(survey_url, "answers", seen[SURVEY])}
@@ -520,12 +535,7 @@ def saturated(kind: str, args) -> list[str]:
                  "processes, every PostgreSQL process, the load generator; 2 cores), answers "
                  "lost and duplicated (every one acknowledged, counted in the database), "
                  "connections reset:")
-    for name, observed in seen.items():
-        per_answer = {party: used / max(answers[name], 1) * 1e6
-                      for party, used in cpu[name].items()}
-        lost_n, duplicated = lost[name]
-        lines.append(f"  - {name}: {_cpu_us(per_answer)}; lost {lost_n}, duplicated "
-                     f"{duplicated}; {observed.refused} reset")
+    lines += accounts.report(seen, lost)
     return lines
 
 

@@ -26,13 +26,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from tests.backend.live import LiveServer
-from tests.bench import process_cpu
 from tests.bench.interleaved import Comparison, Series
 from tests.bench.survey_load import (
     KEEP_ALIVE_S,
     WORKERS,
     Observed,
-    _cpu_us,
+    TurnAccounts,
     database,
     lost_and_duplicated,
     run_load,
@@ -81,43 +80,27 @@ def server_of_tree(tree: Path, url: str, data_dir: Path) -> Iterator[LiveServer]
 def versus(args: argparse.Namespace) -> list[str]:
     seen = {name: Observed() for name in (OURS, THEIRS)}
     turns = {name: Turns(name, lambda name=name: len(seen[name].acked)) for name in seen}
-    cpu = {name: dict.fromkeys(process_cpu.PARTIES, 0.0) for name in seen}
-    answers = dict.fromkeys(seen, 0)
     with worktree(args.against) as tree, database("postgresql") as ours_url, \
             database("postgresql") as theirs_url, tempfile.TemporaryDirectory() as tmp, \
             survey_server(ours_url, Path(tmp) / "ours", KEEP_ALIVE_S) as ours, \
             server_of_tree(tree, theirs_url, Path(tmp) / "theirs") as theirs:
-        server_of = {OURS: ours, THEIRS: theirs}
-
-        @contextmanager
-        def accounting(side: Turns) -> Iterator[None]:
-            session = server_of[side.name].process.pid
-            before, done = process_cpu.snapshot(session), side.done()
-            yield
-            for party, used in process_cpu.snapshot(session).minus(before).items():
-                cpu[side.name][party] += used
-            answers[side.name] += side.done() - done
+        accounts = TurnAccounts({OURS: ours, THEIRS: theirs})
 
         async def load() -> None:
             await asyncio.gather(
-                *(survey_turns(server_of[name].port, args.clients, turns[name], seen[name])
-                  for name in seen),
-                take_turns(list(turns.values()), args.slices, args.slice_s, accounting))
+                *(survey_turns(accounts.server_of[name].port, args.clients, turns[name],
+                               seen[name]) for name in seen),
+                take_turns(list(turns.values()), args.slices, args.slice_s, accounts.turn))
 
         run_load(load())
         lost = {OURS: lost_and_duplicated(ours_url, "answers", seen[OURS]),
                 THEIRS: lost_and_duplicated(theirs_url, "answers", seen[THEIRS])}
-    lines = [Comparison(f"Saturated survey, this tree against {args.against}, PostgreSQL, "
-                        f"{args.clients} clients, {WORKERS} workers, turns of "
-                        f"{args.slice_s:g} s, {args.slices} rounds (answers/s per turn)",
-                        Series(OURS, "answers/s", turns[OURS].rates),
-                        Series(THEIRS, "answers/s", turns[THEIRS].rates)).report()]
-    for name, observed in seen.items():
-        per_answer = {party: used / max(answers[name], 1) * 1e6
-                      for party, used in cpu[name].items()}
-        lines.append(f"  - {name}: {_cpu_us(per_answer)}; lost {lost[name][0]}, duplicated "
-                     f"{lost[name][1]}; {observed.refused} reset")
-    return lines
+    return [Comparison(f"Saturated survey, this tree against {args.against}, PostgreSQL, "
+                       f"{args.clients} clients, {WORKERS} workers, turns of "
+                       f"{args.slice_s:g} s, {args.slices} rounds (answers/s per turn)",
+                       Series(OURS, "answers/s", turns[OURS].rates),
+                       Series(THEIRS, "answers/s", turns[THEIRS].rates)).report(),
+            *accounts.report(seen, lost)]
 
 
 def main() -> None:
