@@ -39,7 +39,7 @@ def _valid(model: type[ModelT], body: bytes) -> ModelT | None:
     anything FastAPI would refuse, which it then refuses with its message."""
     try:
         return model.model_validate(json.loads(body))
-    except ValueError:  # not JSON, not UTF-8, or not the model (ValidationError)
+    except (ValueError, RecursionError):  # not JSON or UTF-8, nested too deep, not the model
         return None
 
 

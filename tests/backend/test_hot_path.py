@@ -109,6 +109,9 @@ def test_whatever_is_not_plain_gets_the_routes_answer(client, through_routes):
     charset = client.post("/api/answers", content=json.dumps(first_option(data)),
                           headers={"content-type": "application/json; charset=utf-8"})
     assert charset.status_code == 201, "a content type with parameters goes to the route"
+    nested = client.post("/api/answers", content=b"[" * 5_000,
+                         headers={"content-type": "application/json"})
+    assert nested.status_code == 400, "JSON nested too deep is the route's refusal, not a crash"
     assert through_routes == ["route"], "the refusals are raised, not serialised"
 
 
