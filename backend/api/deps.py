@@ -91,10 +91,14 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 ItemsDep = Annotated[dict[str, Item], Depends(get_items)]
 
 
+def signed_respondent_id(request: Request, settings: Settings) -> str | None:
+    """The respondent the cookie names, if its signature holds (the database not asked)."""
+    return respondent_from_token(request.cookies.get(RESPONDENT_COOKIE), settings.secret_key)
+
+
 def respondent_id_from_cookie(request: Request, settings: Settings) -> str:
     """The respondent the cookie names (its signature checked, the database not asked)."""
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
+    respondent_id = signed_respondent_id(request, settings)
     if respondent_id is None:
         raise HTTPException(401, NO_SESSION)
     return respondent_id
@@ -110,8 +114,7 @@ def cookie_respondent(request: Request, connection: Connection, settings: Settin
                       items: dict[str, Item]) -> RespondentState | None:
     """The respondent this browser's cookie names, loaded; None without a valid cookie or a
     stored respondent (``optional_respondent`` for the routes that skip dependencies)."""
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
+    respondent_id = signed_respondent_id(request, settings)
     if respondent_id is None:
         return None
     return load_respondent(connection, respondent_id, items)

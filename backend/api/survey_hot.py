@@ -15,7 +15,7 @@ from pydantic import BaseModel
 from starlette.types import Scope
 
 from backend import survey
-from backend.api.deps import hot_path_context
+from backend.api.deps import hot_path_context, signed_respondent_id
 from backend.api.hot_path import HotHandler, HotReply
 from backend.api.survey_routes import (
     IN_TURN_ROW,
@@ -27,7 +27,7 @@ from backend.api.survey_routes import (
     tier1_out,
 )
 from backend.async_statements import CONNECTION_LOST, RETRY_AFTER_S, ConnectionLost
-from backend.cookies import RESPONDENT_COOKIE, respondent_from_token, respondent_token
+from backend.cookies import respondent_token
 from backend.schemas import AnswerIn, SessionStart, Tier1
 
 log = logging.getLogger("backend")
@@ -56,8 +56,7 @@ async def hot_session(scope: Scope, body: bytes) -> HotReply | None:
     request = Request(scope)
     settings, items = hot_path_context(request)
     start = _valid(SessionStart, body)
-    if start is None or respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                              settings.secret_key) is not None:
+    if start is None or signed_respondent_id(request, settings) is not None:
         return None
     address = request.client.host if request.client else "unknown"
     try:
@@ -78,8 +77,7 @@ async def hot_tier1(scope: Scope, body: bytes) -> HotReply | None:
     request = Request(scope)
     settings, items = hot_path_context(request)
     tier1 = _valid(Tier1, body)
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
+    respondent_id = signed_respondent_id(request, settings)
     if tier1 is None or respondent_id is None:
         return None
     try:
@@ -100,8 +98,7 @@ async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
     request = Request(scope)
     settings, items = hot_path_context(request)
     answer = _valid(AnswerIn, body)
-    respondent_id = respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                          settings.secret_key)
+    respondent_id = signed_respondent_id(request, settings)
     params = None if answer is None or respondent_id is None else survey.in_turn_params(
         respondent_id, items, answer.scenario_id, answer.option_id, answer.time_to_answer_ms)
     if params is None:

@@ -30,12 +30,12 @@ from backend.api.deps import (
     off_loop,
     require_respondent,
     respondent_id_from_cookie,
+    signed_respondent_id,
 )
 from backend.async_statements import AsyncStatements
 from backend.cookies import (
     RESPONDENT_COOKIE,
     respondent_from_resume_token,
-    respondent_from_token,
     respondent_token,
     resume_token,
     rotate_resume_link,
@@ -128,8 +128,7 @@ async def start_session(body: SessionStart, request: Request, response: Response
                             dilemmas=settings.dilemmas_per_respondent), True
 
     statements = request.app.state.answer_statements
-    if statements is None or respondent_from_token(request.cookies.get(RESPONDENT_COOKIE),
-                                                   settings.secret_key) is not None:
+    if statements is None or signed_respondent_id(request, settings) is not None:
         respondent, started = await off_loop(request, begin)  # SQLite, or maybe a resumption
     else:  # a new browser
         respondent, started = await new_session(request, statements, body, settings, items,
