@@ -40,7 +40,7 @@ def fits(page, width: int) -> None:
 def expect_results(page, profile_line: re.Pattern, title: str) -> None:
     expect(page.locator("#done")).to_be_visible()
     expect(page.locator("#results section.result")).to_have_count(DILEMMAS)
-    assert page.title() == title
+    expect(page).to_have_title(title)
     assert page.locator("#results table, #done table").count() == 0, "cards, not a table"
     profile = page.locator("#profile-list li")
     expect(profile.first).to_have_text(profile_line)
@@ -94,5 +94,5 @@ def test_the_results_page_in_chinese_on_a_phone(browser, server):
     assert axe_findings(phone) == []
     phone.get_by_role("button", name="English").click()  # a language switch re-renders it
     expect(phone.locator("#profile-list li").first).to_contain_text("You chose as")
-    assert phone.title() == "Your results — Dilemma Lab survey"
+    expect(phone).to_have_title("Your results — Dilemma Lab survey")  # set once the page is rebuilt
     phone.close()
