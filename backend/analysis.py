@@ -99,27 +99,13 @@ class KappaSummary:
     bin_edges: list[float] | None = None
 
 
-def respondent_kappas(patterns: Mapping[tuple[Hashable | None, ...], int],
-                      policy: Sequence[Hashable | None]) -> KappaSummary:
-    """Cohen's kappa of every respondent against a policy, from counts of answer patterns.
-
-    ``patterns`` maps a respondent's choices (one label per scenario, in a fixed order) to how
-    many respondents gave exactly that pattern, so 100,000 respondents cost a few thousand
-    patterns. ``policy`` holds the policy's decisions as labels of the same kind. None in
-    either (a dilemma the respondent was not asked, or the policy did not decide) leaves that
-    scenario out: each respondent's kappa is over the scenarios both rated.
-    """
-    values, weights = [], []
-    for pattern, count in patterns.items():
-        both = [(x, y) for x, y in zip(pattern, policy, strict=True)
-                if x is not None and y is not None]
-        value = kappa([x for x, _ in both], [y for _, y in both])
-        if value is not None:
-            values.append(value)
-            weights.append(count)
-    if not weights:
+def summarise_kappas(values: np.ndarray, weights: np.ndarray) -> KappaSummary:
+    """Respondents' kappas (``values``, one per answer pattern, ``weights`` respondents each)
+    summarised: weighted mean, quartiles and a histogram over [-1, 1]
+    (``backend.pattern_matrix`` computes them)."""
+    if not len(weights):
         return KappaSummary(n=0, mean=None, quartiles=None, histogram=None)
-    v, w = np.array(values), np.array(weights, dtype=float)
+    v, w = np.asarray(values, dtype=float), np.asarray(weights, dtype=float)
     order = np.argsort(v)
     cumulative = np.cumsum(w[order]) / w.sum()
     quartiles = [float(v[order][np.searchsorted(cumulative, q)]) for q in (0.25, 0.5, 0.75)]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
@@ -36,6 +35,7 @@ from backend.dashboard_schemas import (
 )
 from backend.dashboard_tallies import tallies_for
 from backend.models import Answer, Policy, Respondent, TrainingWindow
+from backend.pattern_matrix import PatternMatrix
 from backend.rollups import GROUP_COLUMNS
 from backend.study_catalog import Study, describe, hand_built_study
 from dilemma_contract.catalog import Scenario
@@ -48,17 +48,6 @@ GRAINS: tuple[Grain, ...] = ("option", "kind")
 """What a choice is compared at: the option (the decision unit, default) or the kind of object
 it hits (a coarse view that hides, e.g., one pedestrian against three)."""
 OPTION, KIND = GRAINS
-
-
-def kappa_labels(scenario_ids: list[str], pattern: tuple[str | None, ...], grain: str) -> tuple:
-    """The categories Cohen's and Fleiss' kappa compare: at option grain each scenario's own
-    options ((scenario, option): "straight" in one dilemma is not "straight" in another), at
-    kind grain the kinds shared by every scenario. None (not answered, not decided) stays
-    None."""
-    if grain == OPTION:
-        return tuple(None if p is None else (s, p)
-                     for s, p in zip(scenario_ids, pattern, strict=True))
-    return tuple(pattern)
 
 
 def _agreement(choice_counts: dict[str, int], policy: ComparedPolicy,
@@ -118,29 +107,29 @@ def agreement_report(session: Session, ex: Exclusions, data_dir: Path,
                                      option_counts.get(sid, {}), outcome_counts.get(sid, {}),
                                      policies)
                  for sid, scenario in catalog.items()]
-    answered = tallies.patterns(catalog, grain, complete=False)
-    labelled = {kappa_labels(scenario_ids, p, grain): n for p, n in answered.items()}
-    full = {p: n for p, n in labelled.items() if None not in p}
+    answered = PatternMatrix.of(tallies.patterns(catalog, grain, complete=False),
+                                len(scenario_ids), per_scenario=grain == OPTION)
+    complete = answered.complete
+    with_full_pattern = int(answered.counts[complete].sum())
     kappas, majority_match = {}, {}
     for key, policy in policies.items():
         decisions = policy.decisions
         if any(s in decisions for s in scenario_ids):
-            decided = tuple(decisions.get(s) for s in scenario_ids)
-            kappas[key] = analysis.respondent_kappas(
-                labelled, kappa_labels(scenario_ids, decided, grain))
+            kappas[key] = answered.kappas([decisions.get(s) for s in scenario_ids])
         compared = [s for s in scenarios if s.majority and decisions.get(s.id)]
         majority_match[key] = MajorityMatch(
             matches=sum(s.majority == decisions[s.id] for s in compared),
             scenarios=len(compared))
     # Fleiss' kappa needs the same raters on every scenario; with subsets, alpha applies.
-    everyone_answered_all = not labelled or sum(full.values()) == n_respondents
+    everyone_answered_all = not len(answered.counts) or with_full_pattern == n_respondents
     return AgreementReport(
         grain=grain, source=tallies.source, respondents=n_respondents,
-        respondents_with_full_pattern=sum(full.values()), exclusions=ex,
+        respondents_with_full_pattern=with_full_pattern, exclusions=ex,
         policies={k: p.entry() for k, p in policies.items()}, scenarios=scenarios,
         kappa=kappas, majority_match=majority_match,
-        fleiss_kappa=analysis.fleiss(fleiss_table(full)) if full else None,
-        krippendorff_alpha=analysis.krippendorff_alpha(fleiss_table(labelled)),
+        fleiss_kappa=(analysis.fleiss(answered.category_table(complete))
+                      if complete.any() else None),
+        krippendorff_alpha=analysis.krippendorff_alpha(answered.category_table()),
         consensus="fleiss_kappa" if everyone_answered_all else "krippendorff_alpha",
         study=study_items(study))
 
@@ -150,21 +139,6 @@ def study_items(study: Study) -> StudyItems:
     return StudyItems(item_set=study.item_set, dilemmas=len(study.scenarios),
                       dilemmas_per_respondent=study.dilemmas_per_respondent,
                       description=describe(study))
-
-
-def fleiss_table(labelled: dict[tuple, int]) -> np.ndarray:
-    """Scenarios x categories: how many respondents chose each category (patterns labelled by
-    kappa_labels, so at option grain every scenario has columns of its own; None, a scenario
-    the respondent did not answer, counts nowhere)."""
-    columns = {label: j for j, label in enumerate(dict.fromkeys(
-        label for pattern in labelled for label in pattern if label is not None))}
-    width = len(next(iter(labelled))) if labelled else 0
-    table = np.zeros((width, len(columns)))
-    for pattern, count in labelled.items():
-        for i, label in enumerate(pattern):
-            if label is not None:
-                table[i, columns[label]] += count
-    return table
 
 
 def _group_agreement(counts: dict, policy: ComparedPolicy,

@@ -94,15 +94,29 @@ class RollupTallies:
 
     def patterns(self, scenarios: dict[str, Scenario], grain: Grain,
                  complete: bool = True) -> dict[Pattern, int]:
+        column = {sid: i for i, sid in enumerate(scenarios)}
         allowed = [set(choices(s, grain)) for s in scenarios.values()]
+        placed: dict[str, tuple[int, str] | None] = {}
+
+        def place(choice_key: str) -> tuple[int, str] | None:
+            """Where a choice goes in the pattern and what it says; None: nowhere (a
+            scenario not reported, or a choice it no longer offers)."""
+            choice = rollups.Choice.parse(choice_key)
+            i = column.get(choice.scenario_id)
+            value = choice.option_id if grain == OPTION else choice.outcome
+            return None if i is None or value not in allowed[i] else (i, value)
+
         out: dict[Pattern, int] = {}
-        for pattern, n in rollups.patterns(self.session, self.attention).items():
-            by_scenario = {c.scenario_id: c.option_id if grain == OPTION else c.outcome
-                           for c in pattern}
-            picked = tuple(choice if (choice := by_scenario.get(s)) in ok else None
-                           for s, ok in zip(scenarios, allowed, strict=True))
-            if (None not in picked) if complete else any(p is not None for p in picked):
-                out[picked] = out.get(picked, 0) + n
+        for pattern, n in rollups.pattern_sums(self.session, self.attention).items():
+            picked: list[str | None] = [None] * len(column)
+            for choice_key in rollups.pattern_choices(pattern):
+                if choice_key not in placed:
+                    placed[choice_key] = place(choice_key)
+                if (spot := placed[choice_key]) is not None:
+                    picked[spot[0]] = spot[1]
+            key = tuple(picked)
+            if (None not in key) if complete else any(p is not None for p in key):
+                out[key] = out.get(key, 0) + n
         return out
 
     def group_counts(self, column: str, grain: Grain) -> dict[str, ChoiceCounts]:

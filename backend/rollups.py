@@ -202,6 +202,9 @@ _SUMS = (select(ROLLUPS.c.group_column, ROLLUPS.c.group_value, ROLLUPS.c.key,
          .where(ROLLUPS.c.measure == bindparam("measure"),
                 ROLLUPS.c.attention_passed.in_(bindparam("attention", expanding=True)))
          .group_by(ROLLUPS.c.group_column, ROLLUPS.c.group_value, ROLLUPS.c.key))
+_SUMS_OF_COLUMN = _SUMS.where(ROLLUPS.c.group_column == bindparam("group_column"))
+"""One group column's totals only: the database skips the other columns' rows (a few
+thousand choice rows per poll), which Python used to receive and drop."""
 
 
 def _attention(require_attention: bool) -> list[bool]:
@@ -212,9 +215,10 @@ def sums(conn, measure: str, require_attention: bool, group_column: str | None =
          ) -> dict[tuple[str, str, str], int]:
     """(group column, group value, key) -> total, for one measure; ``group_column=None``: every
     group column. Rows that sum to zero (everyone withdrew) are left out."""
-    rows = conn.execute(_SUMS, {"measure": measure, "attention": _attention(require_attention)})
-    return {(col, value, key): int(n) for col, value, key, n in rows
-            if n and (group_column is None or col == group_column)}
+    params = {"measure": measure, "attention": _attention(require_attention)}
+    rows = (conn.execute(_SUMS, params) if group_column is None else
+            conn.execute(_SUMS_OF_COLUMN, {**params, "group_column": group_column}))
+    return {(col, value, key): int(n) for col, value, key, n in rows if n}
 
 
 def choice_counts(conn, require_attention: bool, group_column: str = EVERYONE
@@ -237,10 +241,16 @@ def completions_per_hour(conn) -> dict[str, int]:
     return {key: n for (_, _, key), n in sums(conn, HOUR, require_attention=False).items()}
 
 
-def patterns(conn, require_attention: bool) -> dict[tuple[Choice, ...], int]:
-    """Each whole set of choices -> the finished respondents who gave it."""
-    return {tuple(Choice.parse(k) for k in key.split(CHOICE_SEPARATOR) if k): n
-            for (_, _, key), n in sums(conn, PATTERN, require_attention).items()}
+def pattern_sums(conn, require_attention: bool) -> dict[str, int]:
+    """Each whole set of choices (its key: ``pattern_choices`` splits it) -> the finished
+    respondents who gave it. Keys, not parsed choices: a poll reads a few thousand patterns of
+    a few dozen distinct choices, and strings hash once."""
+    return {key: n for (_, _, key), n in sums(conn, PATTERN, require_attention).items()}
+
+
+def pattern_choices(key: str) -> list[str]:
+    """A pattern key's choices, as ``Choice.key`` strings (``Choice.parse`` reads one)."""
+    return [k for k in key.split(CHOICE_SEPARATOR) if k]
 
 
 # -- recounting ------------------------------------------------------------------------------

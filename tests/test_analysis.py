@@ -11,7 +11,6 @@ from backend.analysis import (
     group_test,
     kappa,
     majority,
-    respondent_kappas,
 )
 from dilemma_contract.metrics import table6
 
@@ -79,15 +78,6 @@ def test_cohens_kappa_by_hand():
     pe = (3 * 2 + 2 * 3 + 1 * 1) / 36
     assert kappa(a, b) == pytest.approx((po - pe) / (1 - pe))
     assert kappa(["vehicle"] * 3, ["vehicle"] * 3) is None
-
-
-def test_respondent_kappas_weight_patterns():
-    policy = ("vehicle", "barrier", "vehicle")
-    result = respondent_kappas({("vehicle", "barrier", "vehicle"): 3,
-                                ("barrier", "vehicle", "barrier"): 1}, policy)
-    assert result.n == 4
-    assert result.mean == pytest.approx((3 * 1.0 + 1 * kappa(("barrier", "vehicle",
-                                                                 "barrier"), policy)) / 4)
 
 
 def test_fleiss_kappa_by_hand():
