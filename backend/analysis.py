@@ -1,11 +1,11 @@
 """Agreement statistics: pure functions over aggregated counts (never over raw rows).
 
-Uses the field's libraries: Wilson intervals from statsmodels, Fleiss' kappa from
-statsmodels.stats.inter_rater, the chi-square test of independence from scipy; Cohen's kappa is
-computed from its definition (tests check it against statsmodels), and so is Krippendorff's
-alpha for nominal data (tests check it against the worked example of Krippendorff 2011): the
-consensus among respondents when each answered a different subset of the dilemmas, where
-Fleiss' kappa (the same raters on every item) does not apply.
+Uses the field's libraries: Wilson intervals as statsmodels computes them (its quantile looked
+up once), Fleiss' kappa from statsmodels.stats.inter_rater, the chi-square test of independence
+from scipy; Cohen's kappa is computed from its definition (tests check it against statsmodels),
+and so is Krippendorff's alpha for nominal data (tests check it against the worked example of
+Krippendorff 2011): the consensus among respondents when each answered a different subset of
+the dilemmas, where Fleiss' kappa (the same raters on every item) does not apply.
 
 The functions compare category labels for equality and nothing else, so the caller picks the
 grain: scenario-qualified option ids (the decision unit) or object kinds (the coarse view).
@@ -19,9 +19,8 @@ from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2_contingency
+from scipy.stats import chi2_contingency, norm
 from statsmodels.stats.inter_rater import fleiss_kappa
-from statsmodels.stats.proportion import proportion_confint
 
 from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 
@@ -46,9 +45,25 @@ class Proportion:
     def interval(self) -> tuple[float, float] | None:
         if not self.n:
             return None
-        low, high = proportion_confint(self.successes, self.n, alpha=1 - CONFIDENCE,
-                                       method="wilson")
-        return float(low), float(high)
+        return wilson_interval(self.successes, self.n)
+
+
+WILSON_Z = float(norm.isf((1 - CONFIDENCE) / 2))
+"""The normal quantile of a two-sided 95% interval, looked up once (statsmodels'
+``proportion_confint`` looks it up on every call: most of a dashboard poll's intervals' cost,
+about 0.1 ms each and some 500 per poll)."""
+
+
+def wilson_interval(successes: int, n: int) -> tuple[float, float]:
+    """The Wilson (1927) score interval, as statsmodels' ``proportion_confint(...,
+    method="wilson")`` computes it, step for step, and clipped to [0, 1] as it clips
+    (tests/test_analysis.py compares the two)."""
+    q = successes / n
+    z2 = WILSON_Z ** 2
+    denom = 1 + z2 / n
+    center = (q + z2 / (2 * n)) / denom
+    dist = WILSON_Z * math.sqrt(q * (1.0 - q) / n + z2 / (4.0 * n ** 2)) / denom
+    return min(max(center - dist, 0.0), 1.0), min(max(center + dist, 0.0), 1.0)
 
 
 def choice_distribution(counts: Mapping[str, int]) -> dict[str, Proportion]:

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 from statsmodels.stats.inter_rater import cohens_kappa
+from statsmodels.stats.proportion import proportion_confint
 
 from backend.analysis import (
+    CONFIDENCE,
     Proportion,
     agreement,
     fleiss,
@@ -24,6 +26,17 @@ def test_wilson_interval_by_hand():
     low, high = Proportion(7, 10).interval
     assert low == pytest.approx(centre - half) and high == pytest.approx(centre + half)
     assert Proportion(0, 0).interval is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_wilson_intervals_are_statsmodels(seed):
+    rng = np.random.default_rng(seed)
+    n = np.concatenate([np.arange(1, 60), rng.integers(60, 10_000_000, 400)])
+    successes = np.array([rng.integers(0, m + 1) for m in n])
+    successes[:5], successes[5:10] = 0, n[5:10]  # the ends, where statsmodels clips
+    for k, m in zip(successes.tolist(), n.tolist(), strict=True):
+        low, high = proportion_confint(k, m, alpha=1 - CONFIDENCE, method="wilson")
+        assert Proportion(k, m).interval == (low, high)
 
 
 def test_agreement_counts_matching_outcomes():
