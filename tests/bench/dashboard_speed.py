@@ -1,7 +1,9 @@
 """The dashboard and the results page at Moral-Machine scale: 10,000,000 answers (1,111,112
 respondents x 9) bulk-loaded into PostgreSQL with COPY, the running totals recounted from them
 (``backend rollups --rebuild``'s code), then every dashboard endpoint and a respondent's results
-page timed through the real app (median of ``--repeats``), beside the scan the totals replace.
+page timed through the real app (median of ``--repeats``), beside the scan the totals replace;
+with the study's policies imported (tests/bench/study_policies.py), as the dashboard compares
+every respondent with each.
 
     .venv/bin/python tests/bench/dashboard_speed.py [--respondents 1111112] [--repeats 5]
 """
@@ -35,6 +37,7 @@ from backend.researchers import add_researcher
 from backend.settings import Settings
 from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import complete
+from tests.bench.study_policies import import_study_policies
 
 DSN = "host=127.0.0.1 port=5432 dbname=test user=postgres"
 FLOOR_S = 1.0
@@ -118,6 +121,7 @@ def main() -> None:
             settings = Settings(environment="test", secret_key=secrets.token_hex(16),
                                 data_dir=Path(tmp), database_url="postgresql+psycopg://postgres"
                                 f"@127.0.0.1:5432/test?options=-csearch_path%3D{schema}")
+            policies = import_study_policies(settings)
             app = create_app(settings)
             started = time.perf_counter()
             seed(schema, args.respondents)
@@ -129,7 +133,8 @@ def main() -> None:
             answers = args.respondents * 9
             print(f"# Dashboard at {answers:,} answers\n\nLoaded {args.respondents:,} "
                   f"respondents x 9 answers with COPY in {loaded:.0f} s; the running totals "
-                  f"recounted from them in {rebuilt:.0f} s ({rows:,} rows). Median of "
+                  f"recounted from them in {rebuilt:.0f} s ({rows:,} rows); {policies} "
+                  f"policies compared (the publication's and two trained runs). Median of "
                   f"{args.repeats} calls each (min-max), through the app.\n")
             add_researcher(settings, "bench@study.example", "bench-password-123")
             respondent = TestClient(app)

@@ -24,7 +24,7 @@ from dilemma_contract.files import write_text
 
 BENCH_DIR = Path(__file__).resolve().parent
 NOT_BENCHES = {"run_all.py", "interleaved.py", "bare_insert.py", "__init__.py", "time_slices.py",
-               "process_cpu.py", "survey_versus.py"}
+               "process_cpu.py", "study_policies.py", "survey_versus.py"}
 """Helpers of the benches, and `survey_versus.py`, run by hand (it needs a revision)."""
 
 

@@ -660,45 +660,55 @@ def dashboard_polling(kind: str, args) -> list[str]:
     """One database preloaded with ``--preload`` finished respondents (COPY, as the dashboard
     bench does) and one server, warmed up with ``--warmup`` seconds of the load and one poll;
     open-loop runs at 300 answers/s alternate without and with a dashboard polling every
-    ``--poll-s``; the p99s are compared pair by pair."""
+    ``--poll-s``; the p99s are compared pair by pair. The study's policies are imported first,
+    as the dashboard compares every answer pattern with each."""
     from backend.researchers import add_researcher
     from backend.settings import Settings
     from tests.bench.dashboard_speed import seed
+    from tests.bench.study_policies import import_study_policies
 
-    lines: list[str] = []
     polls: list[float] = []
-    with database(kind) as url, tempfile.TemporaryDirectory() as tmp, \
-            survey_server(url, Path(tmp)) as server:
-        schema = url.rsplit("%3D", 1)[1]
-        seed(schema, args.preload)
+    with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
         settings = Settings(environment="test", database_url=url, data_dir=Path(tmp),
                             secret_key=secrets.token_hex(16))
-        add_researcher(settings, *RESEARCHER)
-        cookie = asyncio.run(researcher_cookie(server.port))
-        # Unmeasured: the fresh server opens its connections and prepares its statements, and
-        # the first poll reads the preloaded tables into memory, once; that was the first
-        # measured run's cost (p99 172-213 ms, polled, in two benches), not polling's.
-        run_load(open_loop_polled(server.port, cookie, args.warmup, args.poll_s, []))
-
-        def run(poll_s: float | None) -> float:
-            seen = run_load(open_loop_polled(server.port, cookie, args.seconds, poll_s,
-                                                polls))
-            p99 = percentile_ms(seen.answer_latencies, 0.99)
-            lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
-                         f"answers/s served, p99 {p99:.1f} ms")
-            print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
-            return p99
-
-        comparison = interleaved(
-            f"Open loop at {POLLED_RATE:.0f} answers/s offered, {kind}, "
-            f"{args.preload * 9:,} answers stored, a dashboard polling every "
-            f"{args.poll_s:.0f} s vs none", "p99 ms",
-            ("polled", lambda: run(args.poll_s)), ("alone", lambda: run(None)),
-            pairs=args.pairs, higher_is_better=False)
-    return [comparison.report(POLLED_TOLERANCE),
+        policies = import_study_policies(settings)  # before the server: it reads them
+        with survey_server(url, Path(tmp)) as server:
+            schema = url.rsplit("%3D", 1)[1]
+            seed(schema, args.preload)
+            add_researcher(settings, *RESEARCHER)
+            lines = polled_against_alone(server.port, args, polls)
+    return [lines[-1], f"- {policies} policies compared by the dashboard (the publication's "
+            "and two trained runs)",
             f"- one poll (all {len(DASHBOARD_PATHS)} panels): median "
             f"{percentile_ms(polls, 0.5):.0f} ms, max {percentile_ms(polls, 1.0):.0f} ms "
-            f"over {len(polls)} polls", "- runs in order:", *lines]
+            f"over {len(polls)} polls", "- runs in order:", *lines[:-1]]
+
+
+def polled_against_alone(port: int, args, polls: list[float]) -> list[str]:
+    """The runs at 300 answers/s, polled and alone in turns (one line each, in order), then
+    the comparison's report."""
+    lines: list[str] = []
+    cookie = asyncio.run(researcher_cookie(port))
+    # Unmeasured: the fresh server opens its connections and prepares its statements, and the
+    # first poll reads the preloaded tables into memory, once; that was the first measured
+    # run's cost (p99 172-213 ms, polled, in two benches), not polling's.
+    run_load(open_loop_polled(port, cookie, args.warmup, args.poll_s, []))
+
+    def run(poll_s: float | None) -> float:
+        seen = run_load(open_loop_polled(port, cookie, args.seconds, poll_s, polls))
+        p99 = percentile_ms(seen.answer_latencies, 0.99)
+        lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
+                     f"answers/s served, p99 {p99:.1f} ms")
+        print(lines[-1], file=sys.stderr, flush=True)  # progress; the summary goes to stdout
+        return p99
+
+    comparison = interleaved(
+        f"Open loop at {POLLED_RATE:.0f} answers/s offered, postgresql, "
+        f"{args.preload * 9:,} answers stored, a dashboard polling every "
+        f"{args.poll_s:.0f} s vs none", "p99 ms",
+        ("polled", lambda: run(args.poll_s)), ("alone", lambda: run(None)),
+        pairs=args.pairs, higher_is_better=False)
+    return [*lines, comparison.report(POLLED_TOLERANCE)]
 
 
 def main() -> None:
