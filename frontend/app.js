@@ -256,12 +256,17 @@ $("withdraw-button").addEventListener("click", handled(async () => {
   show("withdrawn");
 }));
 
-// Back and Forward stay in the survey: they show the server's state of it.
-window.addEventListener("popstate", handled(async () => {
-  if (!$("withdrawn").hidden) return;
-  popped = true;
-  await route();
-}));
+// Back and Forward stay in the survey: they show the server's state of it. One after the
+// other: a second Back pressed while the first is still fetching must not find the flag
+// already spent, or its section would push a new entry instead of replacing the one it shows.
+let historyRoutes = Promise.resolve();
+window.addEventListener("popstate", () => {
+  historyRoutes = historyRoutes.then(handled(async () => {
+    if (!$("withdrawn").hidden) return;
+    popped = true;
+    await route();
+  }));
+});
 
 handled(async () => {
   ({ languages } = await startPage({ onLocaleChange: handled(route) }));
