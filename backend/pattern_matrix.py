@@ -34,7 +34,7 @@ class PatternMatrix:
 
     codes: np.ndarray
     counts: np.ndarray
-    _code_of: Mapping[tuple[int, Label] | Label, int]
+    label_codes: Mapping[tuple[int, Label] | Label, int]
     per_scenario: bool
 
     @classmethod
@@ -59,11 +59,11 @@ class PatternMatrix:
     def encode(self, labels: Sequence[Label]) -> np.ndarray:
         """Another rater's labels as codes; a label no pattern holds gets a code of its own,
         equal to no pattern's."""
-        unknown = len(self._code_of)
+        unknown = len(self.label_codes)
         out = np.full(len(labels), NOT_RATED, dtype=np.int64)
         for s, label in enumerate(labels):
             if label is not None:
-                out[s] = self._code_of.get((s, label) if self.per_scenario else label, unknown)
+                out[s] = self.label_codes.get((s, label) if self.per_scenario else label, unknown)
         return out
 
     def kappas(self, rater: Sequence[Label]) -> KappaSummary:
@@ -91,7 +91,7 @@ class PatternMatrix:
         rated = codes.ravel()[codes.ravel() != NOT_RATED]
         used, first = np.unique(rated, return_index=True)
         in_order = used[np.argsort(first)]
-        column = np.full(len(self._code_of), NOT_RATED, dtype=np.int64)
+        column = np.full(len(self.label_codes), NOT_RATED, dtype=np.int64)
         column[in_order] = np.arange(len(in_order))
         table = np.zeros((codes.shape[1], len(in_order)))
         for s in range(codes.shape[1]):
