@@ -114,7 +114,6 @@ async function nextDilemma(known) {
   const picture = $("dilemma-picture");
   picture.hidden = !item.picture_url;
   if (item.picture_url) { picture.src = item.picture_url; picture.alt = item.description; }
-  await renderLegend($("dilemma-legend"), item.picture_url ? item.scenario_id : null);
   const options = $("options");
   options.replaceChildren();
   item.options.forEach((option, index) => {
@@ -129,6 +128,10 @@ async function nextDilemma(known) {
   show("dilemma", { key: `dilemma:${item.scenario_id}`,
     values: { n: data.position, total: data.total } });
   shownAt = performance.now();
+  // The legend comes last: the dilemma, its options and its history entry are shown together,
+  // never held back by the catalog's fetch (a slow one left the last dilemma's options under
+  // this one's title, and a Back meanwhile went from the wrong entry).
+  await renderLegend($("dilemma-legend"), item.picture_url ? item.scenario_id : null);
 }
 
 // Only under REPLAYS_AFTER=each (it primes the dilemmas to come): what each trained policy did

@@ -258,6 +258,9 @@ def test_back_stays_in_the_survey_and_the_title_names_the_section(browser, serve
     page.locator("#options label").first.click()
     page.get_by_role("button", name="Confirm my choice").click()
     expect(page.locator("#progress")).to_have_text("2 of 9")
+    # the title is set with the history entry, after the dilemma's text: Back before it would
+    # go from dilemma 1's entry, not dilemma 2's
+    expect(page).to_have_title("Dilemma 2 of 9 — Dilemma Lab survey")
     shown = page.locator("#dilemma-title").inner_text()
     for _ in range(3):  # dilemma 1, tier 1, consent: each shows where the respondent is
         page.go_back()
@@ -281,6 +284,35 @@ def study_server(settings):
 
 def stored_locale(settings) -> str:
     return db_rows(settings, "SELECT locale FROM respondents")[0][0]
+
+
+def test_a_slow_legend_never_holds_the_dilemma_back(browser, server):
+    """The scene's legend needs the catalog; while that fetch hangs (503s, retried), each
+    dilemma is still shown whole: its title, its own options and its history entry, so Back
+    stays in the survey."""
+    page = browser.new_page()
+    page.route("**/api/catalog", lambda route: route.fulfill(
+        status=503, content_type="application/json", body='{"detail": "busy"}'))
+    page.goto(server.url + "/")
+    page.get_by_label("I have read the above and agree to take part.").check()
+    page.get_by_role("button", name="Start the survey").click()
+    page.get_by_label("Female").check()
+    page.get_by_role("group", name="Do you hold a driving licence?").get_by_label("Yes").check()
+    page.get_by_role("group", name="Would you own a self-driving car?").get_by_label(
+        "No", exact=True).check()
+    page.get_by_role("button", name="Continue").click()
+    expect(page).to_have_title("Dilemma 1 of 9 — Dilemma Lab survey")
+    first = page.locator("#dilemma-form").get_attribute("data-scenario")
+    page.locator("#options label").first.click()
+    page.get_by_role("button", name="Confirm my choice").click()
+    expect(page.locator("#progress")).to_have_text("2 of 9")
+    expect(page).to_have_title("Dilemma 2 of 9 — Dilemma Lab survey")
+    assert page.locator("#dilemma-form").get_attribute("data-scenario") != first  # its options
+    for _ in range(3):
+        page.go_back()
+        assert page.url == server.url + "/", "Back left the survey"
+        expect(page.locator("#progress")).to_have_text("2 of 9")
+    page.close()
 
 
 def test_a_chinese_respondent_keeps_chinese_in_another_browser(browser, study_server,
