@@ -28,11 +28,14 @@ SURVEY_WITHIN_S = 0.1
 """How fast a survey request must be answered while the dashboard computes."""
 HEAVY_S = 0.3
 """How long one heavy report must take for the test to mean something."""
+HEADROOM = 1.3
+"""The study grows until a warm report takes this much longer than ``HEAVY_S``: reports run
+while the test measures must still take ``HEAVY_S`` (the median of them is checked)."""
 HEAVY_REPORT = "/api/agreement?min_answer_ms=1"
 """A time threshold: counted by scanning every answer, the one view of the agreement that grows
 with the study (the default one reads the running totals)."""
 RESPONDENTS_STEP = 20_000
-MAX_RESPONDENTS = 160_000
+MAX_RESPONDENTS = 260_000
 DASHBOARD_CLIENTS = 2
 SAMPLES = 15
 
@@ -71,13 +74,15 @@ def timed(client: httpx.Client, path: str) -> float:
 
 
 def heavy_study(engine: Engine, researcher: httpx.Client) -> float:
-    """Grow the study until one /api/agreement takes ``HEAVY_S``; returns how long it took."""
+    """Grow the study until a warm /api/agreement takes ``HEAVY_S * HEADROOM``; returns how
+    long it took."""
     loaded = 0
     while True:
         load_study(engine, RESPONDENTS_STEP, first=loaded)
         loaded += RESPONDENTS_STEP
+        timed(researcher, HEAVY_REPORT)  # the first after a load reads cold pages
         took = timed(researcher, HEAVY_REPORT)
-        if took >= HEAVY_S:
+        if took >= HEAVY_S * HEADROOM:
             return took
         assert loaded < MAX_RESPONDENTS, f"{HEAVY_REPORT} takes {took:.3f} s on {loaded} people"
 
