@@ -26,16 +26,19 @@ FLOOR = 1.0
 """No floor of the issue's: ours must not be slower than what it replaced."""
 
 
-def study_patterns(respondents: int, seed: int = 0) -> tuple[dict, int]:
+OPTIONS = [[o.id for o in s.options] for s in default_catalog().values()]
+"""Each dilemma's option ids, in the catalog's order."""
+
+
+def study_patterns(respondents: int, seed: int = 0) -> dict[tuple[str, ...], int]:
     """Whole answer patterns of ``respondents`` choosing at random, as the dashboard bench's
-    seed does: (options, one per dilemma) -> respondents; and the number of dilemmas."""
+    seed does: (options, one per dilemma) -> respondents."""
     rng = random.Random(seed)
-    options = [[o.id for o in s.options] for s in default_catalog().values()]
     patterns: dict[tuple[str, ...], int] = {}
     for _ in range(respondents):
-        pattern = tuple(rng.choice(ids) for ids in options)
+        pattern = tuple(rng.choice(ids) for ids in OPTIONS)
         patterns[pattern] = patterns.get(pattern, 0) + 1
-    return patterns, len(options)
+    return patterns
 
 
 def reports_per_s(compute, repeats: int = 3) -> float:
@@ -52,10 +55,9 @@ def main() -> None:
     parser.add_argument("--policies", type=int, default=8)
     parser.add_argument("--pairs", type=int, default=5)
     args = parser.parse_args()
-    patterns, width = study_patterns(args.respondents)
+    patterns, width = study_patterns(args.respondents), len(OPTIONS)
     rng = random.Random(1)
-    options = [[o.id for o in s.options] for s in default_catalog().values()]
-    policies = [tuple(rng.choice(ids) for ids in options) for _ in range(args.policies)]
+    policies = [tuple(rng.choice(ids) for ids in OPTIONS) for _ in range(args.policies)]
 
     def ours() -> None:
         matrix = PatternMatrix.of(patterns, width, per_scenario=True)

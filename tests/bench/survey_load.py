@@ -676,17 +676,17 @@ def dashboard_polling(kind: str, args) -> list[str]:
             schema = url.rsplit("%3D", 1)[1]
             seed(schema, args.preload)
             add_researcher(settings, *RESEARCHER)
-            lines = polled_against_alone(server.port, args, polls)
-    return [lines[-1], f"- {policies} policies compared by the dashboard (the publication's "
+            runs, report = polled_against_alone(server.port, args, polls)
+    return [report, f"- {policies} policies compared by the dashboard (the publication's "
             "and two trained runs)",
             f"- one poll (all {len(DASHBOARD_PATHS)} panels): median "
             f"{percentile_ms(polls, 0.5):.0f} ms, max {percentile_ms(polls, 1.0):.0f} ms "
-            f"over {len(polls)} polls", "- runs in order:", *lines[:-1]]
+            f"over {len(polls)} polls", "- runs in order:", *runs]
 
 
-def polled_against_alone(port: int, args, polls: list[float]) -> list[str]:
-    """The runs at 300 answers/s, polled and alone in turns (one line each, in order), then
-    the comparison's report."""
+def polled_against_alone(port: int, args, polls: list[float]) -> tuple[list[str], str]:
+    """The runs at 300 answers/s, polled and alone in turns: one line each, in order, and the
+    comparison's report."""
     lines: list[str] = []
     cookie = asyncio.run(researcher_cookie(port))
     # Unmeasured: the fresh server opens its connections and prepares its statements, and the
@@ -708,7 +708,7 @@ def polled_against_alone(port: int, args, polls: list[float]) -> list[str]:
         f"{args.poll_s:.0f} s vs none", "p99 ms",
         ("polled", lambda: run(args.poll_s)), ("alone", lambda: run(None)),
         pairs=args.pairs, higher_is_better=False)
-    return [*lines, comparison.report(POLLED_TOLERANCE)]
+    return lines, comparison.report(POLLED_TOLERANCE)
 
 
 def main() -> None:
