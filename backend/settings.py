@@ -86,6 +86,11 @@ class Settings(BaseSettings):
                     "added up to that to each answer in flight while a researcher's page "
                     "loaded: the survey's p99 at 300 answers/s rose 1.29x under a dashboard "
                     "polling, against 0.88x at 1 ms (tests/bench/survey_load.py)")
+    report_process: bool = Field(
+        default=True,
+        description="Compute the dashboard's reports in a process beside each worker "
+                    "(backend.report_process), so that their CPU never holds the interpreter "
+                    "the survey's answers need; false: in the worker's thread pool")
     cookie_max_age_days: int = Field(default=90, ge=1)
     researcher_idle_minutes: int = Field(
         default=60, ge=1, le=720,

@@ -3,7 +3,9 @@ anyone without a researcher session (respondents included).
 
 Every route that reads the database or checks a password is a plain ``def``: FastAPI runs it in
 its thread pool, so a report that takes a second on a large study, or an argon2 check, never
-holds up the survey's event loop (tests/backend/test_event_loop.py).
+holds up the survey's event loop (tests/backend/test_event_loop.py). The reports themselves are
+computed in a process beside the worker (backend.report_process): their CPU would otherwise hold
+the interpreter the event loop needs; their routes only await it.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from backend.dashboard_schemas import (
 )
 from backend.exports import csv_rows, study_bundle
 from backend.models import Researcher
+from backend.report_process import report_json
 from backend.schemas import ErrorOut, refusals
 from backend.study_catalog import study
 from backend.survey import SurveyError
@@ -98,34 +101,39 @@ def logout(request: Request, response: Response, session: SessionDep,
     return LogoutOut(logged_out=True)
 
 
+def _json(body: bytes) -> Response:
+    return Response(body, media_type="application/json")
+
+
 @router.get("/agreement", response_model=AgreementReport)
-def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep, settings: SettingsDep,
-              grain: GrainQuery = "option") -> AgreementReport:
+async def agreement(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
+                    settings: SettingsDep, grain: GrainQuery = "option") -> Response:
     """Per scenario: choices with intervals, each policy's decision and agreement; across
     scenarios: Cohen's kappa per policy, majority matches, and the consensus among people
     (Fleiss' kappa, or Krippendorff's alpha where respondents answered different subsets)."""
-    return q.agreement_report(session, ex, settings.data_dir, grain=grain,
-                              study=study(settings))
+    return _json(await report_json(session, settings, "agreement", {"ex": ex, "grain": grain}))
 
 
 @router.get("/agreement/groups", response_model=GroupReport)
-def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
-                     settings: SettingsDep, grain: GrainQuery = "option") -> GroupReport:
+async def agreement_groups(session: SessionDep, _: ResearcherDep, ex: ExclusionsDep,
+                           settings: SettingsDep, grain: GrainQuery = "option") -> Response:
     """Agreement with each policy by tier-1 group, with a chi-square test per policy and a
     `warning` where the samples are too small for it."""
-    return q.group_report(session, ex, settings.data_dir, grain=grain)
+    return _json(await report_json(session, settings, "groups", {"ex": ex, "grain": grain}))
 
 
 @router.get("/agreement/activity", response_model=ActivityReport)
-def agreement_activity(session: SessionDep, _: ResearcherDep) -> ActivityReport:
+async def agreement_activity(session: SessionDep, _: ResearcherDep,
+                             settings: SettingsDep) -> Response:
     """Completions per hour and the completion funnel."""
-    return q.activity_report(session)
+    return _json(await report_json(session, settings, "activity", {}))
 
 
 @router.get("/agreement/training", response_model=TrainingReport)
-def agreement_training(session: SessionDep, _: ResearcherDep) -> TrainingReport:
+async def agreement_training(session: SessionDep, _: ResearcherDep,
+                             settings: SettingsDep) -> Response:
     """The study's Table 6 and the reward curves, per algorithm and training scenario."""
-    return q.training_report(session)
+    return _json(await report_json(session, settings, "training", {}))
 
 
 @router.get("/agreement/export.csv", response_class=StreamingResponse, response_model=None,

@@ -1,0 +1,141 @@
+"""The dashboard's reports computed in a process of their own, beside each worker.
+
+A report is mostly Python: with the study's eight policies a poll of the dashboard's panels
+costs a worker about 100 ms of CPU (the per-respondent κ matrix, 40 chi-square tests, the
+rows fetched and the JSON encoded). In the worker's thread pool that CPU holds the worker's
+interpreter lock, which the event loop serving the survey's answers needs too, so every poll
+delayed the answers in flight by tens of milliseconds (tests/bench/survey_load.py, dashboard
+mode). A child process shares only the cores with them: it opens its own engine, computes the
+report, encodes it, and the worker forwards the bytes.
+
+The child is spawned on the first report and kept; one that dies (killed, out of memory) is
+replaced for the next report, and the report it was computing is tried once more in the new
+one. It exits with its worker (``backend.parent_death``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Literal
+
+from pydantic import BaseModel
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
+
+from backend import dashboard_queries as q
+from backend.db import make_engine, session_factory
+from backend.parent_death import die_with_parent
+from backend.settings import Settings
+from backend.study_catalog import study
+
+ReportName = Literal["agreement", "groups", "activity", "training"]
+
+ENGINES_KEPT = 4
+"""Engines a child keeps open, one per database (a test run's many SQLite files)."""
+
+
+def _agreement(session: Session, settings: Settings, ex: q.Exclusions, grain: q.Grain
+               ) -> BaseModel:
+    return q.agreement_report(session, ex, settings.data_dir, grain=grain,
+                              study=study(settings))
+
+
+def _groups(session: Session, settings: Settings, ex: q.Exclusions, grain: q.Grain
+            ) -> BaseModel:
+    return q.group_report(session, ex, settings.data_dir, grain=grain)
+
+
+def _activity(session: Session, settings: Settings) -> BaseModel:
+    return q.activity_report(session)
+
+
+def _training(session: Session, settings: Settings) -> BaseModel:
+    return q.training_report(session)
+
+
+REPORTS: dict[str, Callable[..., BaseModel]] = {
+    "agreement": _agreement, "groups": _groups, "activity": _activity, "training": _training}
+
+
+def encoded_report(session: Session, settings: Settings, name: ReportName,
+                   params: dict[str, object]) -> bytes:
+    """One report as the JSON its route answers with."""
+    return REPORTS[name](session, settings, **params).model_dump_json().encode()
+
+
+_engines: OrderedDict[str, Engine] = OrderedDict()
+
+
+def _engine(url: str) -> Engine:
+    """The child's engine for ``url``, the least recently used one disposed past
+    ``ENGINES_KEPT``."""
+    engine = _engines.pop(url, None) or make_engine(url)
+    _engines[url] = engine
+    while len(_engines) > ENGINES_KEPT:
+        _engines.popitem(last=False)[1].dispose()
+    return engine
+
+
+def report_in_child(settings: Settings, name: ReportName, params: dict[str, object]) -> bytes:
+    """Run in the child: one report, on the child's own connections."""
+    with session_factory(_engine(settings.resolved_database_url))() as session:
+        return encoded_report(session, settings, name, params)
+
+
+class ReportProcess:
+    """A one-process pool, started on first use and replaced when its process dies."""
+
+    def __init__(self) -> None:
+        self._pool: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
+
+    def _current(self) -> ProcessPoolExecutor:
+        with self._lock:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=die_with_parent)
+            return self._pool
+
+    def _replace(self, broken: ProcessPoolExecutor) -> None:
+        with self._lock:
+            if self._pool is broken:
+                self._pool = None
+        broken.shutdown(wait=False, cancel_futures=True)
+
+    async def report(self, settings: Settings, name: ReportName,
+                     params: dict[str, object]) -> bytes:
+        """The report computed in the child; if the child died, once more in a new one."""
+        pool = self._current()
+        try:
+            return await asyncio.wrap_future(pool.submit(report_in_child, settings, name, params))
+        except BrokenProcessPool:
+            self._replace(pool)
+        return await asyncio.wrap_future(
+            self._current().submit(report_in_child, settings, name, params))
+
+    def shutdown(self) -> None:
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+REPORT_PROCESS = ReportProcess()
+"""This process's reports' child: one per worker, whichever apps the process builds."""
+
+
+async def report_json(session: Session, settings: Settings, name: ReportName,
+                      params: dict[str, object]) -> bytes:
+    """A report's JSON, from the child (``Settings.report_process``) or, when it is off, from
+    ``session`` in the thread pool."""
+    if settings.report_process:
+        return await REPORT_PROCESS.report(settings, name, params)
+    return await run_in_threadpool(encoded_report, session, settings, name, params)

@@ -1,0 +1,101 @@
+"""The dashboard's reports are computed in a process beside the worker (backend.report_process):
+the same numbers as computed in the worker, none of the worker's CPU, and a child that dies is
+replaced without the researcher noticing. On SQLite and PostgreSQL.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.importer import import_run
+from backend.report_process import encoded_report
+from backend.researchers import add_researcher
+from dilemma_contract.catalog import default_catalog
+from tests.backend.helpers import respond_choosing
+from tests.backend.test_event_loop import load_study
+
+EMAIL, PASSWORD = "reports@study.example", "reports-in-a-child"
+REPORTS = {  # route -> (report, its parameters)
+    "/api/agreement": ("agreement", {"grain": "option"}),
+    "/api/agreement?grain=kind&require_attention=false": (
+        "agreement", {"grain": "kind", "require_attention": False}),
+    "/api/agreement?min_answer_ms=1000": ("agreement", {"grain": "option",
+                                                        "min_answer_ms": 1000}),
+    "/api/agreement/groups": ("groups", {"grain": "option"}),
+    "/api/agreement/activity": ("activity", {}),
+    "/api/agreement/training": ("training", {}),
+}
+SCAN_RESPONDENTS = 20_000
+"""Enough for a report that scans every answer to take a few hundred milliseconds."""
+WORKER_SHARE = 0.25
+"""The most of a report's wall time the worker itself may spend on CPU."""
+
+
+@pytest.fixture
+def researcher(app, settings, recorded_runs) -> TestClient:
+    with app.state.sessions() as session:
+        for run in recorded_runs:
+            import_run(session, run, settings.replays_dir)
+    add_researcher(settings, EMAIL, PASSWORD)
+    client = TestClient(app)
+    assert client.post("/api/auth/login", json={"email": EMAIL,
+                                                "password": PASSWORD}).status_code == 200
+    return client
+
+
+def report_in_worker(app, settings, name: str, params: dict) -> dict:
+    """What the worker itself computes for the report (``REPORT_PROCESS=false``)."""
+    from backend.dashboard_schemas import Exclusions
+
+    grain = params.get("grain")
+    ex = Exclusions(**{k: v for k, v in params.items() if k != "grain"})
+    arguments = {} if grain is None else {"ex": ex, "grain": grain}
+    with app.state.sessions() as session:
+        return json.loads(encoded_report(session, settings, name, arguments))
+
+
+def test_every_report_from_the_child_equals_the_worker_s_own(app, settings, researcher):
+    catalog = default_catalog()
+    for n in range(5):  # each picks the n-th option where there is one: the counts differ
+        respond_choosing(app, lambda sid, n=n: catalog[sid].options[n % len(
+            catalog[sid].options)].id, "female" if n % 2 else "male", attention_ok=n != 4,
+            answer_ms=400 + 500 * n)
+    for path, (name, params) in REPORTS.items():
+        response = researcher.get(path)
+        assert response.status_code == 200, (path, response.text)
+        assert response.headers["content-type"] == "application/json"
+        assert response.json() == report_in_worker(app, settings, name, params), path
+    assert multiprocessing.active_children(), "no report process was started"
+
+
+def test_a_report_costs_the_worker_almost_no_cpu(app, settings, researcher):
+    load_study(app.state.engine, SCAN_RESPONDENTS, first=0)
+    path = "/api/agreement?min_answer_ms=1"  # scans every answer: the slowest report there is
+    assert researcher.get(path).status_code == 200  # the child started, the pages warm
+    wall, cpu = time.perf_counter(), time.process_time()
+    assert researcher.get(path).status_code == 200
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    assert wall >= 0.1, f"the report took {wall:.3f} s: too little to tell"
+    assert cpu <= WORKER_SHARE * wall, (f"the worker spent {cpu:.3f} s of CPU on a report "
+                                        f"that took {wall:.3f} s")
+
+
+def test_a_killed_report_process_is_replaced(app, settings, researcher):
+    respond_choosing(app, lambda _s: None)
+    first = researcher.get("/api/agreement")
+    assert first.status_code == 200
+    children = multiprocessing.active_children()
+    assert children, "no report process to kill"
+    for child in children:
+        os.kill(child.pid, signal.SIGKILL)
+        child.join(timeout=10)
+    again = researcher.get("/api/agreement")
+    assert again.status_code == 200, again.text
+    assert again.json() == first.json()
