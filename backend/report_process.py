@@ -8,15 +8,20 @@ delayed the answers in flight by tens of milliseconds (tests/bench/survey_load.p
 mode). A child process shares only the cores with them: it opens its own engine, computes the
 report, encodes it, and the worker forwards the bytes.
 
-The child is spawned on the first report and kept; one that dies (killed, out of memory) is
-replaced for the next report, and the report it was computing is tried once more in the new
-one. It exits with its worker (``backend.parent_death``).
+The child runs at a lower CPU priority (``Settings.report_niceness``): on a machine as busy as
+its cores, the survey's worker and PostgreSQL get a core first and a report waits, not an
+answer. A worker starts its child as it starts (``backend.main``), so that no researcher's
+first report, and no answer beside it, waits for the child's imports; elsewhere (a test's app)
+the child starts with the first report. One that dies (killed, out of memory) is replaced, and
+the report it was computing is tried once more in the new one. It exits with its worker
+(``backend.parent_death``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import multiprocessing
+import os
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -89,6 +94,16 @@ def report_in_child(settings: Settings, name: ReportName, params: dict[str, obje
         return encoded_report(session, settings, name, params)
 
 
+def _child_started(niceness: int) -> None:
+    """The child's initializer: it dies with its worker and yields the CPU to it."""
+    die_with_parent()
+    os.nice(niceness)
+
+
+def _ready() -> None:
+    """Nothing: running it means the child has imported everything a report needs."""
+
+
 class ReportProcess:
     """A one-process pool, started on first use and replaced when its process dies."""
 
@@ -96,13 +111,17 @@ class ReportProcess:
         self._pool: ProcessPoolExecutor | None = None
         self._lock = threading.Lock()
 
-    def _current(self) -> ProcessPoolExecutor:
+    def _current(self, settings: Settings) -> ProcessPoolExecutor:
         with self._lock:
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(
                     max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=die_with_parent)
+                    initializer=_child_started, initargs=(settings.report_niceness,))
             return self._pool
+
+    def start(self, settings: Settings) -> None:
+        """Start the child now and let it import what reports need, without waiting for it."""
+        self._current(settings).submit(_ready)
 
     def _replace(self, broken: ProcessPoolExecutor) -> None:
         with self._lock:
@@ -113,13 +132,13 @@ class ReportProcess:
     async def report(self, settings: Settings, name: ReportName,
                      params: dict[str, object]) -> bytes:
         """The report computed in the child; if the child died, once more in a new one."""
-        pool = self._current()
+        pool = self._current(settings)
         try:
             return await asyncio.wrap_future(pool.submit(report_in_child, settings, name, params))
         except BrokenProcessPool:
             self._replace(pool)
         return await asyncio.wrap_future(
-            self._current().submit(report_in_child, settings, name, params))
+            self._current(settings).submit(report_in_child, settings, name, params))
 
     def shutdown(self) -> None:
         with self._lock:

@@ -91,6 +91,10 @@ class Settings(BaseSettings):
         description="Compute the dashboard's reports in a process beside each worker "
                     "(backend.report_process), so that their CPU never holds the interpreter "
                     "the survey's answers need; false: in the worker's thread pool")
+    report_niceness: int = Field(
+        default=10, ge=0, le=19,
+        description="How much lower the report process's CPU priority is than its worker's "
+                    "(nice(2)): when the cores are busy, answers get them before reports do")
     cookie_max_age_days: int = Field(default=90, ge=1)
     researcher_idle_minutes: int = Field(
         default=60, ge=1, le=720,

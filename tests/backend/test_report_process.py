@@ -72,7 +72,11 @@ def test_every_report_from_the_child_equals_the_worker_s_own(app, settings, rese
         assert response.status_code == 200, (path, response.text)
         assert response.headers["content-type"] == "application/json"
         assert response.json() == report_in_worker(app, settings, name, params), path
-    assert multiprocessing.active_children(), "no report process was started"
+    children = multiprocessing.active_children()
+    assert children, "no report process was started"
+    for child in children:  # it yields the cores to the worker serving the survey
+        assert (os.getpriority(os.PRIO_PROCESS, child.pid)
+                == os.getpriority(os.PRIO_PROCESS, 0) + settings.report_niceness)
 
 
 def test_a_report_costs_the_worker_almost_no_cpu(app, settings, researcher):
