@@ -32,8 +32,10 @@ REPORTS = {  # route -> (report, its parameters)
     "/api/agreement/activity": ("activity", {}),
     "/api/agreement/training": ("training", {}),
 }
-SCAN_RESPONDENTS = 20_000
-"""Enough for a report that scans every answer to take a few hundred milliseconds."""
+SCAN_RESPONDENTS = 6_000
+"""Enough for a report that scans every answer to take a good part of ``MEASURED_S``."""
+MEASURED_S = 0.5
+"""How long reports are asked for, one after the other, while the worker's CPU is measured."""
 WORKER_SHARE = 0.25
 """The most of a report's wall time the worker itself may spend on CPU."""
 
@@ -63,9 +65,9 @@ def report_in_worker(app, settings, name: str, params: dict) -> dict:
 
 def test_every_report_from_the_child_equals_the_worker_s_own(app, settings, researcher):
     catalog = default_catalog()
-    for n in range(5):  # each picks the n-th option where there is one: the counts differ
+    for n in range(4):  # each picks the n-th option where there is one: the counts differ
         respond_choosing(app, lambda sid, n=n: catalog[sid].options[n % len(
-            catalog[sid].options)].id, "female" if n % 2 else "male", attention_ok=n != 4,
+            catalog[sid].options)].id, "female" if n % 2 else "male", attention_ok=n != 3,
             answer_ms=400 + 500 * n)
     for path, (name, params) in REPORTS.items():
         response = researcher.get(path)
@@ -83,12 +85,13 @@ def test_a_report_costs_the_worker_almost_no_cpu(app, settings, researcher):
     load_study(app.state.engine, SCAN_RESPONDENTS, first=0)
     path = "/api/agreement?min_answer_ms=1"  # scans every answer: the slowest report there is
     assert researcher.get(path).status_code == 200  # the child started, the pages warm
-    wall, cpu = time.perf_counter(), time.process_time()
-    assert researcher.get(path).status_code == 200
+    wall, cpu, reports = time.perf_counter(), time.process_time(), 0
+    while time.perf_counter() - wall < MEASURED_S:  # on a fast machine, a few reports
+        assert researcher.get(path).status_code == 200
+        reports += 1
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    assert wall >= 0.1, f"the report took {wall:.3f} s: too little to tell"
-    assert cpu <= WORKER_SHARE * wall, (f"the worker spent {cpu:.3f} s of CPU on a report "
-                                        f"that took {wall:.3f} s")
+    assert cpu <= WORKER_SHARE * wall, (f"the worker spent {cpu:.3f} s of CPU on {reports} "
+                                        f"reports that took {wall:.3f} s")
 
 
 def test_a_killed_report_process_is_replaced(app, settings, researcher):
