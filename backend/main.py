@@ -12,7 +12,6 @@ from fastapi import FastAPI
 
 from backend.app import create_app
 from backend.parent_death import die_with_parent
-from backend.report_process import REPORT_PROCESS
 
 
 def app_factory() -> FastAPI:
@@ -20,13 +19,9 @@ def app_factory() -> FastAPI:
     from the cyclic garbage collector (``gc.freeze``): its full passes over the ~200,000
     objects of the app and its libraries stalled every request in flight, the tail of the
     open-loop bench (p99 at 500 answers/s: 762 ms before, 24 ms after). The interpreter's
-    switch interval is the worker's too (``Settings.switch_interval_ms``), and so is the
-    process its dashboard reports are computed in, started now (``backend.report_process``)."""
+    switch interval is the worker's too (``Settings.switch_interval_ms``)."""
     die_with_parent()
     app = create_app(migrate=True)
-    settings = app.state.settings
-    sys.setswitchinterval(settings.switch_interval_ms / 1000)
+    sys.setswitchinterval(app.state.settings.switch_interval_ms / 1000)
     gc.freeze()
-    if settings.report_process:
-        REPORT_PROCESS.start(settings)
     return app

@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 
 PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal this process gets when its parent dies (Linux)."""
@@ -24,3 +25,19 @@ def die_with_parent() -> None:
         return
     if os.getppid() != parent.pid:  # the parent died before prctl took effect
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def exit_with_parent() -> None:
+    """In a process multiprocessing started from any thread, exit when the parent process
+    exits. ``die_with_parent``'s signal follows the *thread* that started the process: a child
+    started from a worker's event loop or thread pool would die with that thread. This one
+    waits on the parent's sentinel instead, on a thread of its own."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def exit_once_parent_has() -> None:
+        parent.join()
+        os._exit(0)  # nothing to flush: the process only computed answers for its parent
+
+    threading.Thread(target=exit_once_parent_has, name="exit-with-parent", daemon=True).start()

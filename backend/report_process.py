@@ -10,11 +10,10 @@ report, encodes it, and the worker forwards the bytes.
 
 The child runs at a lower CPU priority (``Settings.report_niceness``): on a machine as busy as
 its cores, the survey's worker and PostgreSQL get a core first and a report waits, not an
-answer. A worker starts its child as it starts (``backend.main``), so that no researcher's
-first report, and no answer beside it, waits for the child's imports; elsewhere (a test's app)
-the child starts with the first report. One that dies (killed, out of memory) is replaced, and
-the report it was computing is tried once more in the new one. It exits with its worker
-(``backend.parent_death``).
+answer. It starts with the worker's first report (its imports take a few seconds of CPU, which a
+worker that never serves a researcher need not pay), and exits with its worker
+(``backend.parent_death``). One that dies (killed, out of memory) is replaced, and the report it
+was computing is tried once more in the new one.
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ from starlette.concurrency import run_in_threadpool
 
 from backend import dashboard_queries as q
 from backend.db import make_engine, session_factory
-from backend.parent_death import die_with_parent
+from backend.parent_death import exit_with_parent
 from backend.settings import Settings
 from backend.study_catalog import study
 
@@ -95,13 +94,9 @@ def report_in_child(settings: Settings, name: ReportName, params: dict[str, obje
 
 
 def _child_started(niceness: int) -> None:
-    """The child's initializer: it dies with its worker and yields the CPU to it."""
-    die_with_parent()
+    """The child's initializer: it exits with its worker and yields the CPU to it."""
+    exit_with_parent()
     os.nice(niceness)
-
-
-def _ready() -> None:
-    """Nothing: running it means the child has imported everything a report needs."""
 
 
 class ReportProcess:
@@ -118,10 +113,6 @@ class ReportProcess:
                     max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                     initializer=_child_started, initargs=(settings.report_niceness,))
             return self._pool
-
-    def start(self, settings: Settings) -> None:
-        """Start the child now and let it import what reports need, without waiting for it."""
-        self._current(settings).submit(_ready)
 
     def _replace(self, broken: ProcessPoolExecutor) -> None:
         with self._lock:

@@ -9,8 +9,10 @@ import json
 import multiprocessing
 import os
 import signal
+import subprocess
 import time
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 
@@ -19,6 +21,7 @@ from backend.report_process import encoded_report
 from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import respond_choosing
+from tests.backend.live import serve_with_runs
 from tests.backend.test_event_loop import load_study
 
 EMAIL, PASSWORD = "reports@study.example", "reports-in-a-child"
@@ -36,6 +39,7 @@ SCAN_RESPONDENTS = 6_000
 """Enough for a report that scans every answer to take a good part of ``MEASURED_S``."""
 MEASURED_S = 0.5
 """How long reports are asked for, one after the other, while the worker's CPU is measured."""
+EXIT_WITHIN_S = 10
 WORKER_SHARE = 0.25
 """The most of a report's wall time the worker itself may spend on CPU."""
 
@@ -92,6 +96,59 @@ def test_a_report_costs_the_worker_almost_no_cpu(app, settings, researcher):
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     assert cpu <= WORKER_SHARE * wall, (f"the worker spent {cpu:.3f} s of CPU on {reports} "
                                         f"reports that took {wall:.3f} s")
+
+
+def descendants(pid: int) -> list[int]:
+    found = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    children = [int(p) for p in found.split()]
+    return children + [d for child in children for d in descendants(child)]
+
+
+def running(pid: int) -> bool:
+    """Neither gone nor a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def report_processes() -> list[int]:
+    return sorted(p.pid for p in multiprocessing.active_children())
+
+
+def test_the_report_process_outlives_the_request_that_started_it(app, settings, researcher):
+    """A request's thread starts the child (here each request has a thread of its own); the
+    child must not die with that thread, or every report would wait for a new one."""
+    for child in multiprocessing.active_children():  # so that this test's request starts one
+        os.kill(child.pid, signal.SIGKILL)
+        child.join(timeout=10)
+    assert researcher.get("/api/agreement/activity").status_code == 200
+    started = report_processes()
+    time.sleep(0.5)
+    assert researcher.get("/api/agreement/activity").status_code == 200
+    assert report_processes() == started and len(started) == 1
+
+
+def test_the_report_process_exits_with_its_worker(settings):
+    add_researcher(settings, EMAIL, PASSWORD)
+    server = serve_with_runs(settings, []).start()
+    try:
+        with httpx.Client(base_url=server.url, timeout=60) as client:
+            assert client.post("/api/auth/login", json={"email": EMAIL, "password": PASSWORD}
+                               ).status_code == 200
+            assert client.get("/api/agreement/activity").status_code == 200
+        children = descendants(server.process.pid)
+        assert children, "the worker started no report process"
+        os.kill(server.process.pid, signal.SIGKILL)  # the worker (one: uvicorn runs it alone)
+        server.process.wait()
+        deadline = time.monotonic() + EXIT_WITHIN_S
+        while any(running(pid) for pid in children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in children if running(pid)], \
+            "a report process outlived its worker"
+    finally:
+        server.kill()
 
 
 def test_a_killed_report_process_is_replaced(app, settings, researcher):

@@ -146,6 +146,8 @@ class Connection:
 @dataclass
 class Observed:
     answer_latencies: list[float] = field(default_factory=list)
+    answer_due: list[float] = field(default_factory=list)
+    """Open loop: when each answer of ``answer_latencies`` arrived (``time.perf_counter``)."""
     start_latencies: list[float] = field(default_factory=list)
     acked: list[tuple[str, str]] = field(default_factory=list)
     elapsed: float = 0.0
@@ -377,6 +379,7 @@ async def survey_open_loop(port: int, rate: float, seconds: float, seed: int,
                 return
         await respondent.answer(seen)
         seen.answer_latencies.append(time.perf_counter() - due)
+        seen.answer_due.append(due)
         if respondent.item is not None:
             waiting.append(respondent)
 
@@ -414,15 +417,15 @@ def database(kind: str) -> Iterator[str]:
 
 
 @contextmanager
-def survey_server(url: str, data_dir: Path, keep_alive_s: int | None = None
-                  ) -> Iterator[LiveServer]:
+def survey_server(url: str, data_dir: Path, keep_alive_s: int | None = None,
+                  settings: dict[str, str] | None = None) -> Iterator[LiveServer]:
     # Each simulated respondent is a client of its own, as behind a reverse proxy that sends
     # X-Forwarded-For (the session-start limit then counts each at its default)
     env = {"ENVIRONMENT": "test", "SECRET_KEY": secrets.token_hex(16), "DATA_DIR": str(data_dir),
            "DATABASE_URL": url, "FORWARDED_ALLOW_IPS": "127.0.0.1"}
     if keep_alive_s is not None:
         env["TIMEOUT_KEEP_ALIVE_S"] = str(keep_alive_s)
-    server = LiveServer(env, workers=WORKERS).start()
+    server = LiveServer({**env, **(settings or {})}, workers=WORKERS).start()
     try:
         yield server
     finally:
@@ -629,8 +632,9 @@ async def researcher_cookie(port: int) -> str:
 
 
 async def dashboard_poller(port: int, cookie: str, every_s: float, stop: asyncio.Event,
-                           polls: list[float]) -> None:
-    """A researcher's page, logged in: fetch every panel every ``every_s`` seconds."""
+                           polls: list[float], windows: list[tuple[float, float]]) -> None:
+    """A researcher's page, logged in: fetch every panel every ``every_s`` seconds; each
+    poll's duration goes to ``polls``, and when it began and ended to ``windows``."""
     client = Connection(port, RESEARCHER_COOKIE)
     client.cookie = cookie
     while not stop.is_set():
@@ -638,16 +642,19 @@ async def dashboard_poller(port: int, cookie: str, every_s: float, stop: asyncio
         for path in DASHBOARD_PATHS:
             status, _ = await client.request("GET", path)
             assert status == 200, (path, status)
-        polls.append(time.perf_counter() - started)
+        windows.append((started, time.perf_counter()))
+        polls.append(windows[-1][1] - started)
         with suppress(TimeoutError):
             await asyncio.wait_for(stop.wait(), every_s)
     client.close()
 
 
 async def open_loop_polled(port: int, cookie: str, seconds: float, poll_s: float | None,
-                           polls: list[float]) -> Observed:
+                           polls: list[float], windows: list[tuple[float, float]] | None = None
+                           ) -> Observed:
     stop = asyncio.Event()
-    poller = (asyncio.create_task(dashboard_poller(port, cookie, poll_s, stop, polls))
+    poller = (asyncio.create_task(dashboard_poller(port, cookie, poll_s, stop, polls,
+                                                   [] if windows is None else windows))
               if poll_s else None)
     seen = await survey_open_loop(port, POLLED_RATE, seconds, seed=2)
     stop.set()
@@ -677,11 +684,14 @@ def dashboard_polling(kind: str, args) -> list[str]:
             seed(schema, args.preload)
             add_researcher(settings, *RESEARCHER)
             runs, report = polled_against_alone(server.port, args, polls)
+            with survey_server(url, Path(tmp), settings={"REPORT_PROCESS": "false"}
+                               ) as in_threads:
+                beside = reports_beside_against_within(server.port, in_threads.port, args)
     return [report, f"- {policies} policies compared by the dashboard (the publication's "
             "and two trained runs)",
             f"- one poll (all {len(DASHBOARD_PATHS)} panels): median "
             f"{percentile_ms(polls, 0.5):.0f} ms, max {percentile_ms(polls, 1.0):.0f} ms "
-            f"over {len(polls)} polls", "- runs in order:", *runs]
+            f"over {len(polls)} polls", "- runs in order:", *runs, beside]
 
 
 def polled_against_alone(port: int, args, polls: list[float]) -> tuple[list[str], str]:
@@ -709,6 +719,45 @@ def polled_against_alone(port: int, args, polls: list[float]) -> tuple[list[str]
         ("polled", lambda: run(args.poll_s)), ("alone", lambda: run(None)),
         pairs=args.pairs, higher_is_better=False)
     return lines, comparison.report(POLLED_TOLERANCE)
+
+
+FREQUENT_POLL_S = 2.0
+"""The process-against-thread-pool comparison polls every 2 s: five polls per run."""
+
+
+def during_polls(seen: Observed, windows: list[tuple[float, float]]) -> list[float]:
+    """The latencies of the answers that arrived while a poll was in progress."""
+    return [latency for latency, due in zip(seen.answer_latencies, seen.answer_due, strict=True)
+            if any(start <= due <= end for start, end in windows)]
+
+
+def reports_beside_against_within(port: int, threads_port: int, args) -> str:
+    """What computing the reports beside the worker (``REPORT_PROCESS``, the default) saves the
+    answers, against computing them in its thread pool: two servers on the same database take
+    turns at 300 answers/s with a dashboard polling every ``FREQUENT_POLL_S``, and the p99 of the
+    answers that arrived while a poll was in progress is compared, pair by pair. Only those
+    answers: the rest of a run, the same for both, would only dilute the difference."""
+    cookies = {p: asyncio.run(researcher_cookie(p)) for p in (port, threads_port)}
+    for p in (port, threads_port):  # each server's first polls (its report process: imports)
+        run_load(open_loop_polled(p, cookies[p], args.warmup, FREQUENT_POLL_S / 2, []))
+
+    def run(p: int) -> float:
+        windows: list[tuple[float, float]] = []
+        seen = run_load(open_loop_polled(p, cookies[p], args.seconds, FREQUENT_POLL_S, [],
+                                         windows))
+        during = during_polls(seen, windows)
+        p99 = percentile_ms(during, 0.99)
+        print(f"  - {'beside' if p == port else 'thread pool'}: {len(during)} answers during "
+              f"{len(windows)} polls, p99 {p99:.1f} ms", file=sys.stderr, flush=True)
+        return p99
+
+    return interleaved(
+        f"Answers that arrived during a poll, open loop at {POLLED_RATE:.0f} answers/s, a "
+        f"dashboard polling every {FREQUENT_POLL_S:.0f} s: its reports computed in a process "
+        "beside each worker vs in the worker's thread pool (REPORT_PROCESS=false)", "p99 ms",
+        ("reports beside the worker", lambda: run(port)),
+        ("reports in the thread pool", lambda: run(threads_port)),
+        pairs=args.pairs, higher_is_better=False).report(1.0)
 
 
 def main() -> None:
