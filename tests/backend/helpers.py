@@ -11,6 +11,21 @@ from fastapi.testclient import TestClient
 TIER1 = {"gender": "female", "driving_licence": True, "would_own": "yes"}
 
 
+def researcher_of(app, settings, runs: list[Path], email: str, password: str) -> TestClient:
+    """A researcher logged in on ``app``, once ``runs`` (run directories) are imported."""
+    from backend.importer import import_run
+    from backend.researchers import add_researcher
+
+    with app.state.sessions() as session:
+        for run in runs:
+            import_run(session, run, settings.replays_dir)
+    add_researcher(settings, email, password)
+    client = TestClient(app)
+    assert client.post("/api/auth/login", json={"email": email,
+                                                "password": password}).status_code == 200
+    return client
+
+
 def start(client: TestClient, **extra) -> dict:
     response = client.post("/api/session", json={"consent": True, **extra})
     assert response.status_code == 201, response.text

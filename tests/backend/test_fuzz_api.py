@@ -12,11 +12,9 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 
 from backend.app import create_app
-from backend.importer import import_run
-from backend.researchers import add_researcher
 from backend.settings import Settings
 from tests.backend.conftest import LOOPBACK_SESSION_LIMIT
-from tests.backend.helpers import TIER1, start
+from tests.backend.helpers import TIER1, researcher_of, start
 
 EMAIL, PASSWORD = "fuzz@example.org", "a long fuzzing password"
 EXAMPLES_PER_OPERATION = 50
@@ -45,13 +43,7 @@ def fuzzed(pictures, recorded_runs, tmp_path_factory):
                       database_url=f"sqlite:///{data / 'fuzz.db'}",
                       session_starts_per_minute=LOOPBACK_SESSION_LIMIT)
     app = create_app(config)
-    with app.state.sessions() as session:
-        for run in recorded_runs:
-            import_run(session, run, config.replays_dir)
-    add_researcher(config, EMAIL, PASSWORD)
-    researcher = TestClient(app)
-    assert researcher.post("/api/auth/login", json={"email": EMAIL,
-                                                    "password": PASSWORD}).status_code == 200
+    researcher = researcher_of(app, config, recorded_runs, EMAIL, PASSWORD)
     respondent = TestClient(app)
     start(respondent)
     assert respondent.post("/api/tier1", json=TIER1).status_code == 200

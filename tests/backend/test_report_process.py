@@ -16,11 +16,10 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.importer import import_run
 from backend.report_process import encoded_report
 from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
-from tests.backend.helpers import respond_choosing
+from tests.backend.helpers import researcher_of, respond_choosing
 from tests.backend.live import serve_with_runs
 from tests.backend.test_event_loop import load_study
 
@@ -46,14 +45,7 @@ WORKER_SHARE = 0.25
 
 @pytest.fixture
 def researcher(app, settings, recorded_runs) -> TestClient:
-    with app.state.sessions() as session:
-        for run in recorded_runs:
-            import_run(session, run, settings.replays_dir)
-    add_researcher(settings, EMAIL, PASSWORD)
-    client = TestClient(app)
-    assert client.post("/api/auth/login", json={"email": EMAIL,
-                                                "password": PASSWORD}).status_code == 200
-    return client
+    return researcher_of(app, settings, recorded_runs, EMAIL, PASSWORD)
 
 
 def report_in_worker(app, settings, name: str, params: dict) -> dict:
