@@ -23,6 +23,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import psycopg
+from sqlalchemy import Engine
 
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -47,6 +48,13 @@ CHUNK = 20_000
 NOW = datetime(2026, 12, 12, 10, tzinfo=UTC)
 GENDERS = ("female", "male", "other", "prefer-not-to-say")
 COUNTRIES = ("DE", "CN", "US", "FR", "IN", "BR", "JP", "GB")
+
+
+def recount_totals(engine: Engine) -> int:
+    """The running totals recounted from the answers ``seed`` loaded (``backend rollups
+    --rebuild``'s code): the dashboard reads them, not the answers. Their rows."""
+    with engine.begin() as connection:
+        return rollups.rebuild(connection, ATTENTION_ID)
 
 
 def seed(schema: str, respondents: int) -> None:
@@ -127,8 +135,7 @@ def main() -> None:
             seed(schema, args.respondents)
             loaded = time.perf_counter() - started
             started = time.perf_counter()
-            with app.state.engine.begin() as connection:
-                rows = rollups.rebuild(connection, ATTENTION_ID)
+            rows = recount_totals(app.state.engine)
             rebuilt = time.perf_counter() - started
             answers = args.respondents * 9
             print(f"# Dashboard at {answers:,} answers\n\nLoaded {args.respondents:,} "

@@ -665,13 +665,14 @@ async def open_loop_polled(port: int, cookie: str, seconds: float, poll_s: float
 
 def dashboard_polling(kind: str, args) -> list[str]:
     """One database preloaded with ``--preload`` finished respondents (COPY, as the dashboard
-    bench does) and one server, warmed up with ``--warmup`` seconds of the load and one poll;
+    bench does; the running totals recounted from them, as the dashboard reads those) and one
+    server, warmed up with ``--warmup`` seconds of the load and one poll;
     open-loop runs at 300 answers/s alternate without and with a dashboard polling every
     ``--poll-s``; the p99s are compared pair by pair. The study's policies are imported first,
     as the dashboard compares every answer pattern with each."""
     from backend.researchers import add_researcher
     from backend.settings import Settings
-    from tests.bench.dashboard_speed import seed
+    from tests.bench.dashboard_speed import recount_totals, seed
     from tests.bench.study_policies import import_study_policies
 
     polls: list[float] = []
@@ -682,13 +683,17 @@ def dashboard_polling(kind: str, args) -> list[str]:
         with survey_server(url, Path(tmp)) as server:
             schema = url.rsplit("%3D", 1)[1]
             seed(schema, args.preload)
+            engine = create_engine(url)
+            totals = recount_totals(engine)  # what the dashboard reads: the study, counted
+            engine.dispose()
             add_researcher(settings, *RESEARCHER)
             runs, report = polled_against_alone(server.port, args, polls)
             with survey_server(url, Path(tmp), settings={"REPORT_PROCESS": "false"}
                                ) as in_threads:
                 beside = reports_beside_against_within(server.port, in_threads.port, args)
     return [report, f"- {policies} policies compared by the dashboard (the publication's "
-            "and two trained runs)",
+            f"and two trained runs), over the running totals of the stored answers ({totals:,} "
+            "rows)",
             f"- one poll (all {len(DASHBOARD_PATHS)} panels): median "
             f"{percentile_ms(polls, 0.5):.0f} ms, max {percentile_ms(polls, 1.0):.0f} ms "
             f"over {len(polls)} polls", "- runs in order:", *runs, beside]
