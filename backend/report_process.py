@@ -1,13 +1,13 @@
 """The dashboard's reports computed in a process of their own, beside each worker.
 
 A report is mostly Python: with the study's eight policies a poll of the dashboard's panels
-costs a worker about 100 ms of CPU (the per-respondent κ matrix, 40 chi-square tests, the
-rows fetched and the JSON encoded). In the worker's thread pool that CPU holds the worker's
-interpreter lock, which the event loop serving the survey's answers needs too: the loop gets it
-back only every switch interval, so the answers in flight during a poll waited on it. A child
-process shares only the cores with them: it opens its own engine, computes the report, encodes
-it, and the worker forwards the bytes (tests/backend/test_report_process.py checks the worker
-spends almost no CPU on a report).
+costs 50-100 ms of CPU on 111,112 respondents (the per-respondent κ matrix, 40 chi-square
+tests, the rows fetched and the JSON encoded). In the worker's thread pool that CPU holds the
+worker's interpreter lock, which the event loop serving the survey's answers needs too: the loop
+gets it back only every switch interval, so the answers in flight during a poll waited on it.
+A child process shares only the cores with them: it opens its own engine, computes the report,
+encodes it, and the worker forwards the bytes (tests/backend/test_report_process.py checks the
+worker spends almost no CPU on a report).
 
 The child runs at a lower CPU priority (``Settings.report_niceness``): on a machine as busy as
 its cores, the survey's worker and PostgreSQL get a core first and a report waits, not an
