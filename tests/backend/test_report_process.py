@@ -39,6 +39,7 @@ SCAN_RESPONDENTS = 6_000
 MEASURED_S = 0.5
 """How long reports are asked for, one after the other, while the worker's CPU is measured."""
 EXIT_WITHIN_S = 10
+"""How soon a report process must be gone once its worker is."""
 WORKER_SHARE = 0.25
 """The most of a report's wall time the worker itself may spend on CPU."""
 
@@ -109,7 +110,7 @@ def report_processes() -> list[int]:
     return sorted(p.pid for p in multiprocessing.active_children())
 
 
-def test_the_report_process_outlives_the_request_that_started_it(app, settings, researcher):
+def test_the_report_process_outlives_the_request_that_started_it(researcher):
     """A request's thread starts the child (here each request has a thread of its own); the
     child must not die with that thread, or every report would wait for a new one."""
     for child in multiprocessing.active_children():  # so that this test's request starts one

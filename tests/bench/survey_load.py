@@ -632,9 +632,9 @@ async def researcher_cookie(port: int) -> str:
 
 
 async def dashboard_poller(port: int, cookie: str, every_s: float, stop: asyncio.Event,
-                           polls: list[float], windows: list[tuple[float, float]]) -> None:
-    """A researcher's page, logged in: fetch every panel every ``every_s`` seconds; each
-    poll's duration goes to ``polls``, and when it began and ended to ``windows``."""
+                           windows: list[tuple[float, float]]) -> None:
+    """A researcher's page, logged in: fetch every panel every ``every_s`` seconds; when each
+    poll began and ended goes to ``windows``."""
     client = Connection(port, RESEARCHER_COOKIE)
     client.cookie = cookie
     while not stop.is_set():
@@ -643,18 +643,15 @@ async def dashboard_poller(port: int, cookie: str, every_s: float, stop: asyncio
             status, _ = await client.request("GET", path)
             assert status == 200, (path, status)
         windows.append((started, time.perf_counter()))
-        polls.append(windows[-1][1] - started)
         with suppress(TimeoutError):
             await asyncio.wait_for(stop.wait(), every_s)
     client.close()
 
 
 async def open_loop_polled(port: int, cookie: str, seconds: float, poll_s: float | None,
-                           polls: list[float], windows: list[tuple[float, float]] | None = None
-                           ) -> Observed:
+                           windows: list[tuple[float, float]]) -> Observed:
     stop = asyncio.Event()
-    poller = (asyncio.create_task(dashboard_poller(port, cookie, poll_s, stop, polls,
-                                                   [] if windows is None else windows))
+    poller = (asyncio.create_task(dashboard_poller(port, cookie, poll_s, stop, windows))
               if poll_s else None)
     seen = await survey_open_loop(port, POLLED_RATE, seconds, seed=2)
     stop.set()
@@ -675,7 +672,7 @@ def dashboard_polling(kind: str, args) -> list[str]:
     from tests.bench.dashboard_speed import recount_totals, seed
     from tests.bench.study_policies import import_study_policies
 
-    polls: list[float] = []
+    windows: list[tuple[float, float]] = []
     with database(kind) as url, tempfile.TemporaryDirectory() as tmp:
         settings = Settings(environment="test", database_url=url, data_dir=Path(tmp),
                             secret_key=secrets.token_hex(16))
@@ -687,10 +684,11 @@ def dashboard_polling(kind: str, args) -> list[str]:
             totals = recount_totals(engine)  # what the dashboard reads: the study, counted
             engine.dispose()
             add_researcher(settings, *RESEARCHER)
-            runs, report = polled_against_alone(server.port, args, polls)
+            runs, report = polled_against_alone(server.port, args, windows)
             with survey_server(url, Path(tmp), settings={"REPORT_PROCESS": "false"}
                                ) as in_threads:
                 beside = reports_beside_against_within(server.port, in_threads.port, args)
+    polls = [end - start for start, end in windows]
     return [report, f"- {policies} policies compared by the dashboard (the publication's "
             f"and two trained runs), over the running totals of the stored answers ({totals:,} "
             "rows)",
@@ -699,9 +697,10 @@ def dashboard_polling(kind: str, args) -> list[str]:
             f"over {len(polls)} polls", "- runs in order:", *runs, beside]
 
 
-def polled_against_alone(port: int, args, polls: list[float]) -> tuple[list[str], str]:
+def polled_against_alone(port: int, args, windows: list[tuple[float, float]]
+                         ) -> tuple[list[str], str]:
     """The runs at 300 answers/s, polled and alone in turns: one line each, in order, and the
-    comparison's report."""
+    comparison's report; the measured polls' windows go to ``windows``."""
     lines: list[str] = []
     cookie = asyncio.run(researcher_cookie(port))
     # Unmeasured: the fresh server opens its connections and prepares its statements, and the
@@ -710,7 +709,7 @@ def polled_against_alone(port: int, args, polls: list[float]) -> tuple[list[str]
     run_load(open_loop_polled(port, cookie, args.warmup, args.poll_s, []))
 
     def run(poll_s: float | None) -> float:
-        seen = run_load(open_loop_polled(port, cookie, args.seconds, poll_s, polls))
+        seen = run_load(open_loop_polled(port, cookie, args.seconds, poll_s, windows))
         p99 = percentile_ms(seen.answer_latencies, 0.99)
         lines.append(f"  - {'polled' if poll_s else 'alone'}: {seen.rate:,.0f} "
                      f"answers/s served, p99 {p99:.1f} ms")
@@ -748,7 +747,7 @@ def reports_beside_against_within(port: int, threads_port: int, args) -> str:
 
     def run(p: int) -> float:
         windows: list[tuple[float, float]] = []
-        seen = run_load(open_loop_polled(p, cookies[p], args.seconds, FREQUENT_POLL_S, [],
+        seen = run_load(open_loop_polled(p, cookies[p], args.seconds, FREQUENT_POLL_S,
                                          windows))
         during = during_polls(seen, windows)
         p99 = percentile_ms(during, 0.99)
