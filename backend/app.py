@@ -16,6 +16,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import Scope
 
+from backend.answer_batches import AnswerBatches
 from backend.api import (
     dashboard_routes,
     health,
@@ -112,6 +113,10 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     app.state.answer_statements = (
         AsyncStatements(settings.resolved_database_url, settings.answer_connections)
         if engine.dialect.name == "postgresql" else None)
+    app.state.answer_batches = (
+        AnswerBatches(app.state.answer_statements, settings.answer_batch_size,
+                      settings.answer_batches_in_flight)
+        if app.state.answer_statements is not None and settings.answer_batch_size > 1 else None)
     app.add_middleware(BodySizeLimit, limit=settings.max_body_bytes)
     app.add_middleware(SecurityHeaders, https=settings.https)
     if app.state.answer_statements is not None:  # PostgreSQL: last added, so outermost

@@ -53,6 +53,15 @@ class AsyncStatements:
 
     async def fetchone(self, statement: str, params: Mapping[str, object]) -> tuple | None:
         """Run one statement (prepared on its connection) and return its first row."""
+        rows = await self._run(statement, params, all_rows=False)
+        return rows[0] if rows else None
+
+    async def fetchall(self, statement: str, params: Mapping[str, object]) -> list[tuple]:
+        """Run one statement (prepared on its connection) and return all its rows."""
+        return await self._run(statement, params, all_rows=True)
+
+    async def _run(self, statement: str, params: Mapping[str, object],
+                   all_rows: bool) -> list[tuple]:
         self._for_this_loop()
         slots = self._slots
         async with slots:
@@ -62,7 +71,11 @@ class AsyncStatements:
                     connection = await psycopg.AsyncConnection.connect(self._url,
                                                                        autocommit=True)
                 cursor = await connection.execute(statement, params, prepare=True)
-                row = await cursor.fetchone()
+                if all_rows:
+                    rows = await cursor.fetchall()
+                else:
+                    row = await cursor.fetchone()
+                    rows = [] if row is None else [row]
             except BaseException as error:  # its state unknown: the connection goes
                 if connection is not None:
                     await _discard(connection)
@@ -71,7 +84,7 @@ class AsyncStatements:
                 raise
             if slots is self._slots:
                 self._idle.append(connection)
-            return row
+            return rows
 
     async def close(self) -> None:
         """Close this loop's idle connections (the worker's, at shutdown)."""

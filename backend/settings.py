@@ -78,6 +78,15 @@ class Settings(BaseSettings):
         default=8, ge=1, le=64,
         description="PostgreSQL connections each worker keeps for answers on the event loop "
                     "(backend.async_statements): answers in flight at once, per worker")
+    answer_batch_size: int = Field(
+        default=32, ge=1, le=1_000,
+        description="At most this many answers of different respondents stored in one "
+                    "statement (backend.answer_batches), gathered while a worker's previous "
+                    "batches are with PostgreSQL; 1: every answer its own statement")
+    answer_batches_in_flight: int = Field(
+        default=2, ge=1, le=64,
+        description="Batches of answers each worker has with PostgreSQL at once; answers "
+                    "arriving meanwhile wait for the next batch")
     switch_interval_ms: float = Field(
         default=1.0, gt=0, le=100,
         description="How long one of a worker's threads (the dashboard's queries, a write waiting "

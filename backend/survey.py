@@ -395,6 +395,49 @@ stored the row carries the respondent as ``_LOAD`` reads them (the statement's s
 before it), so the rules can decide without another query."""
 
 
+IN_TURN_BATCH = """
+WITH given AS (
+    SELECT * FROM unnest(CAST(%(respondent_keys)s AS text[]), CAST(%(scenario_ids)s AS text[]),
+                         CAST(%(option_ids)s AS text[]), CAST(%(outcomes)s AS text[]),
+                         CAST(%(times_ms)s AS integer[]))
+        AS g(respondent_key, scenario_id, option_id, outcome, time_ms)
+), r AS (
+    SELECT g.*, respondents.locale, item_order, option_orders, tier1_at,
+           (SELECT count(*) FROM answers WHERE respondent_id = g.respondent_key) AS answered
+    FROM given AS g JOIN respondents ON respondents.id = g.respondent_key
+    WHERE tier1_at IS NOT NULL AND completed_at IS NULL
+), stored AS (
+    INSERT INTO answers (respondent_id, scenario_id, option_id, outcome, position,
+                         time_to_answer_ms, locale, created_at)
+    SELECT respondent_key, scenario_id, option_id, outcome, answered, time_ms, locale, %(now)s
+    FROM r
+    WHERE (item_order ->> CAST(answered AS integer)) = scenario_id
+      AND answered + 1 < json_array_length(item_order)
+    ON CONFLICT DO NOTHING
+    RETURNING respondent_id, position
+)
+SELECT stored.position, CAST(NULL AS timestamptz), r.respondent_key, r.locale, r.item_order,
+       r.option_orders, r.tier1_at
+FROM stored JOIN r ON r.respondent_key = stored.respondent_id
+"""
+"""Many respondents' answers in turn, none an attention check's, in one round trip and one
+commit (PostgreSQL; ``backend.answer_batches`` gathers them, one answer per respondent). It
+stores only what ``IN_TURN`` would store without marking anything: an answer that is its
+respondent's current dilemma and not their last. Each stored answer comes back as the first
+seven columns of ``IN_TURN``'s row (``in_turn_outcome`` reads it); an answer that does not
+come back was not stored, and ``IN_TURN`` then decides it alone (the last answer, which
+completes the survey, among them)."""
+
+
+def in_turn_batch_params(answers: list[Mapping[str, object]]) -> dict:
+    """``IN_TURN_BATCH``'s parameters for ``in_turn_params`` of different respondents."""
+    return {"respondent_keys": [a["respondent_key"] for a in answers],
+            "scenario_ids": [a["scenario_id"] for a in answers],
+            "option_ids": [a["option_id"] for a in answers],
+            "outcomes": [a["outcome"] for a in answers],
+            "times_ms": [a["time_ms"] for a in answers], "now": utcnow()}
+
+
 _LOADED_COLUMNS = ("id, locale, item_order, option_orders, tier1_at, completed_at, "
                    "attention_passed, " + ", ".join(rollups.GROUP_COLUMNS))
 _ANSWERS_OF = ("(SELECT string_agg(scenario_id || '" + PAIR_SEPARATOR + "' || option_id, '"

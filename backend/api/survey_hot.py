@@ -94,7 +94,8 @@ async def hot_tier1(scope: Scope, body: bytes) -> HotReply | None:
 
 async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
     """``submit_answer`` beneath FastAPI (backend.api.hot_path) when the answer is stored in
-    turn: most answers."""
+    turn: most answers, batched with other respondents' (backend.answer_batches) unless they
+    are an attention check's."""
     request = Request(scope)
     settings, items = hot_path_context(request)
     answer = _valid(AnswerIn, body)
@@ -103,8 +104,12 @@ async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
         respondent_id, items, answer.scenario_id, answer.option_id, answer.time_to_answer_ms)
     if params is None:
         return None
+    batches = request.app.state.answer_batches
     try:
-        row = await request.app.state.answer_statements.fetchone(survey.IN_TURN, params)
+        row = (await batches.store(params)
+               if batches is not None and params["attention_passed"] is None else None)
+        if row is None:  # not batched, or its batch did not store it: decided alone
+            row = await request.app.state.answer_statements.fetchone(survey.IN_TURN, params)
     except ConnectionLost:
         return _connection_lost()
     if row is None or row[0] is None:
