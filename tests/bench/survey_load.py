@@ -3,8 +3,9 @@
 
 - **saturated**: ``--clients`` keep-alive clients without pause per side: the survey
   (consent, tier 1, every answer), the bare endpoint (tests/bench/bare_insert.py: one INSERT
-  per request, awaited as the survey's statements are) and the issue's original bare endpoint
-  (the same INSERT blocking its worker). Their servers stay up and the sides take turns of
+  per request, awaited as the survey's statements are), the issue's original bare endpoint
+  (the same INSERT blocking its worker), and the survey with each answer its own statement
+  (``ANSWER_BATCH_SIZE=1``: what its batches are worth). Their servers stay up and the sides take turns of
   ``--slice-s`` seconds, rotated, ``--slices`` rounds (tests/bench/time_slices.py), so every
   ratio compares moments seconds apart; answers/s per turn, the ratio turn by turn, median
   quoted, and each side's CPU per answer by party. Under saturation latency is concurrency /
@@ -68,6 +69,8 @@ TIER1 = {"gender": "male", "driving_licence": False, "would_own": "yes"}
 WORKERS = 2
 SATURATED_FLOOR = 0.8
 """#15: the survey's answers/s at least 0.8x the bare insert's, in the same run."""
+BATCHES_FLOOR = 1.0
+"""The survey's batched answers (backend.answer_batches) at least as fast as one statement each."""
 OPEN_LOOP_FLOORS_MS = {500: 25.0, 1000: 100.0}
 """#15: answer p99 under these at these offered rates (answers/s)."""
 FIRST_REQUEST_FLOOR_MS = (500, 100.0)
@@ -493,6 +496,8 @@ class TurnAccounts:
 
 SURVEY, BARE, BLOCKING = ("survey", "bare insert",
                           "bare insert, blocking (the issue's original reference)")
+ALONE = "survey, each answer its own statement (ANSWER_BATCH_SIZE=1)"
+"""The survey without its batches (backend.answer_batches): what they are worth."""
 KEEP_ALIVE_S = 30
 """Saturated: a side's clients wait through the other sides' turns; their connections must
 outlive that (the service's default closes them after 5 s idle)."""
@@ -506,34 +511,39 @@ def saturated(kind: str, args) -> list[str]:
     two wait for PostgreSQL, and that one's throughput follows the disk's commit latency
     rather than the CPU. Each side's CPU per answer, by party, says where the difference
     goes; every answer acknowledged must be stored, once."""
-    seen = {name: Observed() for name in (SURVEY, BARE, BLOCKING)}
+    seen = {name: Observed() for name in (SURVEY, ALONE, BARE, BLOCKING)}
     turns = {name: Turns(name, lambda name=name: len(seen[name].acked)) for name in seen}
-    with database(kind) as survey_url, database(kind) as bare_url, \
-            tempfile.TemporaryDirectory() as tmp, \
+    with database(kind) as survey_url, database(kind) as alone_url, \
+            database(kind) as bare_url, tempfile.TemporaryDirectory() as tmp, \
             survey_server(survey_url, Path(tmp), KEEP_ALIVE_S) as survey, \
+            survey_server(alone_url, Path(tmp), KEEP_ALIVE_S,
+                          {"ANSWER_BATCH_SIZE": "1"}) as alone, \
             bare_server(bare_url, KEEP_ALIVE_S) as bare:
-        accounts = TurnAccounts({SURVEY: survey, BARE: bare, BLOCKING: bare})
+        accounts = TurnAccounts({SURVEY: survey, ALONE: alone, BARE: bare, BLOCKING: bare})
 
         async def load() -> None:
             await asyncio.gather(
                 survey_turns(survey.port, args.clients, turns[SURVEY], seen[SURVEY]),
+                survey_turns(alone.port, args.clients, turns[ALONE], seen[ALONE]),
                 bare_turns(bare.port, args.clients, BARE_PATH, turns[BARE], seen[BARE]),
                 bare_turns(bare.port, args.clients, BLOCKING_PATH, turns[BLOCKING],
                            seen[BLOCKING]),
                 take_turns(list(turns.values()), args.slices, args.slice_s, accounts.turn))
 
         run_load(load())
-        lost = {SURVEY: lost_and_duplicated(survey_url, "answers", seen[SURVEY])}
+        lost = {SURVEY: lost_and_duplicated(survey_url, "answers", seen[SURVEY]),
+                ALONE: lost_and_duplicated(alone_url, "answers", seen[ALONE])}
         bare_seen = Observed(acked=seen[BARE].acked + seen[BLOCKING].acked)
         lost[BARE] = lost[BLOCKING] = lost_and_duplicated(bare_url, "bare_answers", bare_seen)
     figure = (f"Saturated, {kind}, {args.clients} clients, {WORKERS} workers, the sides taking "
               f"turns of {args.slice_s:g} s, {args.slices} rounds (answers/s per turn)")
     lines = []
-    for reference in (BARE, BLOCKING):
+    for reference, floor in ((BARE, SATURATED_FLOOR), (BLOCKING, SATURATED_FLOOR),
+                             (ALONE, BATCHES_FLOOR)):
         comparison = Comparison(figure + ("" if reference == BARE else f", against {reference}"),
                                 Series(SURVEY, "answers/s", turns[SURVEY].rates),
                                 Series(reference, "answers/s", turns[reference].rates))
-        lines.append(comparison.report(SATURATED_FLOOR))
+        lines.append(comparison.report(floor))
     lines.append("- per side over its turns: CPU per answer acknowledged (the server's "
                  "processes, every PostgreSQL process, the load generator; 2 cores), answers "
                  "lost and duplicated (every one acknowledged, counted in the database), "
