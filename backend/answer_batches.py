@@ -8,10 +8,10 @@ rows themselves are cheap (tests/bench/survey_load.py). So a worker sends at mos
 together (``survey.IN_TURN_BATCH``), one round trip and one commit for all of them. Under light
 load a batch is one answer, sent at once: nobody waits for others to arrive.
 
-A batch holds one answer per respondent, never an attention check's, and stores only what
-``survey.IN_TURN`` would store without marking anything; whatever it did not store (the last
-answer, a resubmission, an answer out of turn, or any answer of a batch that failed) the
-caller sends alone as ``IN_TURN``, which decides it exactly as before. A lost connection is
+A batch holds one answer per respondent and stores what ``survey.IN_TURN`` would store but the
+last answer (the completion and its running totals stay with ``IN_TURN``); whatever it did not
+store (the last answer, a resubmission, an answer out of turn, or any answer of a batch that
+failed) the caller sends alone as ``IN_TURN``, which decides it exactly as before. A lost connection is
 raised to every answer of its batch, as it is to an answer alone.
 """
 
@@ -31,6 +31,8 @@ log = logging.getLogger("backend")
 
 NOT_STORED = None
 """What ``store`` returns for an answer its batch did not store."""
+LAST_NEXT_KEPT = 50_000
+"""Respondents remembered as one answer from the end, per worker (a few MB)."""
 
 
 @dataclass
@@ -54,6 +56,10 @@ class AnswerBatches:
         self._size = size
         self._in_flight = in_flight
         self._waiting: _Waiting | None = None
+        self._last_next: dict[str, str] = {}
+        """Respondent -> their last item, once a batch stored the answer before it: their
+        answer to it goes alone at once. A hint, bounded, oldest dropped: without it their
+        last answer costs a batch's row more, nothing else."""
 
     def _for_this_loop(self) -> _Waiting:
         loop = asyncio.get_running_loop()
@@ -62,11 +68,14 @@ class AnswerBatches:
         return self._waiting
 
     async def store(self, params: Mapping[str, object]) -> tuple | None:
-        """Store this answer (``in_turn_params`` of a dilemma that is no attention check) with
-        the others waiting; its row as ``IN_TURN`` would give it, or ``NOT_STORED``."""
+        """Store this answer (``in_turn_params``) with the others waiting; its row as
+        ``IN_TURN`` would give it, or ``NOT_STORED``."""
         waiting = self._for_this_loop()
         respondent = str(params["respondent_key"])
         if respondent in waiting.answers:  # one per respondent: the other is sent alone
+            return NOT_STORED
+        if self._last_next.get(respondent) == params["scenario_id"]:  # the completion: alone
+            del self._last_next[respondent]
             return NOT_STORED
         future = waiting.loop.create_future()
         waiting.answers[respondent] = (params, future)
@@ -101,7 +110,15 @@ class AnswerBatches:
         except Exception:  # each answer is then decided alone, as before
             log.exception("a batch of %d answers failed; each is sent alone", len(batch))
         for respondent, (_, future) in batch.items():
-            _set(future, row=rows.get(respondent, NOT_STORED))
+            row = rows.get(respondent, NOT_STORED)
+            if row is not None and row[0] + 2 == len(row[4]):  # the next is the last item
+                self._remember_last_next(respondent, row[4][-1])
+            _set(future, row=row)
+
+    def _remember_last_next(self, respondent: str, last_item: str) -> None:
+        if len(self._last_next) >= LAST_NEXT_KEPT:
+            del self._last_next[next(iter(self._last_next))]
+        self._last_next[respondent] = last_item
 
 
 def _taken(answers: dict, size: int) -> dict:

@@ -399,8 +399,8 @@ IN_TURN_BATCH = """
 WITH given AS (
     SELECT * FROM unnest(CAST(%(respondent_keys)s AS text[]), CAST(%(scenario_ids)s AS text[]),
                          CAST(%(option_ids)s AS text[]), CAST(%(outcomes)s AS text[]),
-                         CAST(%(times_ms)s AS integer[]))
-        AS g(respondent_key, scenario_id, option_id, outcome, time_ms)
+                         CAST(%(times_ms)s AS integer[]), CAST(%(attention)s AS boolean[]))
+        AS g(respondent_key, scenario_id, option_id, outcome, time_ms, attention_passed)
 ), r AS (
     SELECT g.*, respondents.locale, item_order, option_orders, tier1_at,
            (SELECT count(*) FROM answers WHERE respondent_id = g.respondent_key) AS answered
@@ -415,15 +415,19 @@ WITH given AS (
       AND answered + 1 < json_array_length(item_order)
     ON CONFLICT DO NOTHING
     RETURNING respondent_id, position
+), marked AS (
+    UPDATE respondents SET attention_passed = r.attention_passed
+    FROM r JOIN stored ON stored.respondent_id = r.respondent_key
+    WHERE respondents.id = r.respondent_key AND r.attention_passed IS NOT NULL
 )
 SELECT stored.position, CAST(NULL AS timestamptz), r.respondent_key, r.locale, r.item_order,
        r.option_orders, r.tier1_at
 FROM stored JOIN r ON r.respondent_key = stored.respondent_id
 """
-"""Many respondents' answers in turn, none an attention check's, in one round trip and one
-commit (PostgreSQL; ``backend.answer_batches`` gathers them, one answer per respondent). It
-stores only what ``IN_TURN`` would store without marking anything: an answer that is its
-respondent's current dilemma and not their last. Each stored answer comes back as the first
+"""Many respondents' answers in turn in one round trip and one commit (PostgreSQL;
+``backend.answer_batches`` gathers them, one answer per respondent). It stores what ``IN_TURN``
+would store but the last answer, which completes the survey: an answer to the respondent's
+current item, and an attention check's with its result. Each stored answer comes back as the first
 seven columns of ``IN_TURN``'s row (``in_turn_outcome`` reads it); an answer that does not
 come back was not stored, and ``IN_TURN`` then decides it alone (the last answer, which
 completes the survey, among them)."""
@@ -435,7 +439,8 @@ def in_turn_batch_params(answers: list[Mapping[str, object]]) -> dict:
             "scenario_ids": [a["scenario_id"] for a in answers],
             "option_ids": [a["option_id"] for a in answers],
             "outcomes": [a["outcome"] for a in answers],
-            "times_ms": [a["time_ms"] for a in answers], "now": utcnow()}
+            "times_ms": [a["time_ms"] for a in answers],
+            "attention": [a["attention_passed"] for a in answers], "now": utcnow()}
 
 
 _LOADED_COLUMNS = ("id, locale, item_order, option_orders, tier1_at, completed_at, "

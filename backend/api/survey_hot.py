@@ -94,8 +94,7 @@ async def hot_tier1(scope: Scope, body: bytes) -> HotReply | None:
 
 async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
     """``submit_answer`` beneath FastAPI (backend.api.hot_path) when the answer is stored in
-    turn: most answers, batched with other respondents' (backend.answer_batches) unless they
-    are an attention check's."""
+    turn: most answers, batched with other respondents' (backend.answer_batches)."""
     request = Request(scope)
     settings, items = hot_path_context(request)
     answer = _valid(AnswerIn, body)
@@ -106,8 +105,7 @@ async def hot_answer(scope: Scope, body: bytes) -> HotReply | None:
         return None
     batches = request.app.state.answer_batches
     try:
-        row = (await batches.store(params)
-               if batches is not None and params["attention_passed"] is None else None)
+        row = await batches.store(params) if batches is not None else None
         if row is None:  # not batched, or its batch did not store it: decided alone
             row = await request.app.state.answer_statements.fetchone(survey.IN_TURN, params)
     except ConnectionLost:

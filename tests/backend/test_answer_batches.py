@@ -15,7 +15,7 @@ from sqlalchemy import text
 
 from backend import rollups
 from backend.async_statements import libpq_url
-from backend.attention import ATTENTION_ID
+from backend.attention import ATTENTION_CORRECT, ATTENTION_ID
 from backend.study_catalog import study
 from tests.backend.conftest import postgres_schema
 from tests.backend.helpers import TIER1
@@ -93,12 +93,17 @@ def test_answers_sent_at_once_share_statements_each_stored_once_in_turn(app):
         assert connection.scalar(text(
             "SELECT count(*) FROM respondents WHERE completed_at IS NOT NULL")) == RESPONDENTS
         assert rollups.stored_totals(connection) == rollups.recount(connection, ATTENTION_ID)[0]
+        passed = dict(connection.execute(text(
+            "SELECT id, attention_passed FROM respondents")).all())
+        checks = dict(connection.execute(text(
+            "SELECT respondent_id, option_id FROM answers WHERE scenario_id = :a"),
+            {"a": ATTENTION_ID}).all())
+    assert passed == {rid: option == ATTENTION_CORRECT for rid, option in checks.items()}, \
+        "the attention check's result set with its answer"
     for rid, sid, position, _ in stored:
         assert orders[rid][position] == sid, "stored in its turn"
-    dilemma_positions = {position for rid, sid, position, _ in stored
-                         if sid != ATTENTION_ID and position < rounds - 1}
-    commits = Counter((position, at) for rid, sid, position, at in stored
-                      if position in dilemma_positions and sid != ATTENTION_ID)
+    commits = Counter((position, at) for _, _, position, at in stored
+                      if position < rounds - 1)  # the last answers complete alone
     answers = sum(commits.values())
     assert len(commits) <= answers / 2, (
         f"{answers} answers sent {RESPONDENTS} at a time took {len(commits)} statements")
@@ -165,10 +170,11 @@ def test_a_failing_answer_costs_only_its_own_the_others_of_its_batch_are_stored(
             while person.next["item"]["attention_check"]:
                 assert (await person.answer()).status_code == 201
         bad = {**people[0].current(), "time_to_answer_ms": 4321}
-        return await asyncio.gather(people[0].answer(bad), *(p.answer() for p in people[1:]))
+        before = len(stored_answers(app))
+        return before, await asyncio.gather(people[0].answer(bad),
+                                            *(p.answer() for p in people[1:]))
 
-    before = len(stored_answers(app))
-    replies = surveyed(app, one_bad)
+    before, replies = surveyed(app, one_bad)
     assert replies[0].status_code == 500
     assert all(r.status_code == 201 for r in replies[1:]), [r.text for r in replies[1:]]
     assert len(stored_answers(app)) == before + 7, "the seven others, stored"

@@ -528,9 +528,10 @@ def test_the_tier1_reply_carries_the_first_dilemma(client):
 
 def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, database_url,
                                                             monkeypatch):
-    """The hot path: checking the turn and storing the answer is one round trip, and so is a
-    duplicate (the statement that stores nothing brings the respondent back to decide it); and
-    so is the last answer, which settles completion and the running totals with it."""
+    """The hot path: checking the turn and storing the answer is one round trip, and so is
+    the last answer, which settles completion and the running totals with it; a duplicate
+    costs at most one more (its batch stores nothing, then the statement that stores nothing
+    brings the respondent back to decide it)."""
     if not database_url.startswith("postgresql"):
         pytest.skip("SQLite has no INSERT inside WITH: every answer loads the respondent first")
     import psycopg
@@ -565,5 +566,5 @@ def test_an_answer_in_turn_costs_one_statement_on_postgresql(app, client, databa
         assert reply.json()["done"] is is_last
         statements.clear()
         assert client.post("/api/answers", json=body).status_code == 200, "a duplicate"
-        assert len(statements) == 1, statements
+        assert len(statements) <= 2, statements
         data = reply.json()["next"]
