@@ -11,8 +11,8 @@ load a batch is one answer, sent at once: nobody waits for others to arrive.
 A batch holds one answer per respondent and stores what ``survey.IN_TURN`` would store but the
 last answer (the completion and its running totals stay with ``IN_TURN``); whatever it did not
 store (the last answer, a resubmission, an answer out of turn, or any answer of a batch that
-failed) the caller sends alone as ``IN_TURN``, which decides it exactly as before. A lost connection is
-raised to every answer of its batch, as it is to an answer alone.
+failed) the caller sends alone as ``IN_TURN``, which decides it exactly as before. A lost
+connection is raised to every answer of its batch, as it is to an answer alone.
 """
 
 from __future__ import annotations
