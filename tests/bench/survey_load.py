@@ -8,8 +8,9 @@
   (``ANSWER_BATCH_SIZE=1``: what its batches are worth). Their servers stay up and the sides
   take turns of ``--slice-s`` seconds, rotated, ``--slices`` rounds
   (tests/bench/time_slices.py), so every ratio compares moments seconds apart; answers/s per
-  turn, the ratio turn by turn, median quoted, and each side's CPU per answer by party. Under saturation latency is concurrency /
-  throughput (Little's law), so the tail is measured open loop:
+  turn, the ratio turn by turn, median quoted, and each side's CPU per answer by party. Under
+  saturation latency is concurrency / throughput (Little's law), so the tail is measured open
+  loop:
 - **dashboard**: open loop at 300 answers/s on a database preloaded with ``--preload``
   finished surveys, alternately without and with a researcher's dashboard polling every
   ``--poll-s`` seconds (every panel the page fetches); p99 compared pair by pair.
