@@ -48,17 +48,18 @@ def test_a_load_runs_without_the_collector_and_restores_it():
 
 
 def test_the_saturated_sides_take_turns_and_store_every_answer():
-    """Three sides, two rounds of short turns: each side has a rate per turn, and the report
+    """Four sides, two rounds of short turns: each side has a rate per turn, and the report
     says nothing was lost, duplicated or reset."""
     args = argparse.Namespace(clients=4, slices=2, slice_s=0.3)
     lines = saturated("postgresql", args)
     report = "\n".join(lines)
-    for line in lines[:2]:  # the two comparisons: ours and the reference, a rate per turn
+    for line in lines[:3]:  # the three comparisons: ours and a reference, a rate per turn
         sides = [row for row in line.splitlines() if "n=2)" in row]
         assert len(sides) == 2, line
-    for side in ("survey", "bare insert", "bare insert, blocking"):
+    for side in ("survey", "bare insert", "bare insert, blocking",
+                 "survey, each answer its own statement"):
         assert f"  - {side}" in report
-    assert report.count("lost 0, duplicated 0; 0 reset") == 3, report
+    assert report.count("lost 0, duplicated 0; 0 reset") == 4, report
 
 
 def test_turns_run_one_side_at_a_time_and_drain_it_before_the_next():
