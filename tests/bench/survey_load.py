@@ -45,6 +45,7 @@ import os
 import random
 import secrets
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -695,10 +696,10 @@ def dashboard_polling(kind: str, args) -> list[str]:
             totals = recount_totals(engine)  # what the dashboard reads: the study, counted
             engine.dispose()
             add_researcher(settings, *RESEARCHER)
-            runs, report = polled_against_alone(server.port, args, windows)
+            runs, report = polled_against_alone(server, args, windows)
             with survey_server(url, Path(tmp), settings={"REPORT_PROCESS": "false"}
                                ) as in_threads:
-                beside = reports_beside_against_within(server.port, in_threads.port, args)
+                beside = reports_beside_against_within(server, in_threads.port, args)
     polls = [end - start for start, end in windows]
     return [report, f"- {policies} policies compared by the dashboard (the publication's "
             f"and two trained runs), over the running totals of the stored answers ({totals:,} "
@@ -708,12 +709,45 @@ def dashboard_polling(kind: str, args) -> list[str]:
             f"over {len(polls)} polls", "- runs in order:", *runs, beside]
 
 
-def polled_against_alone(port: int, args, windows: list[tuple[float, float]]
+SPAWNED = "multiprocessing.spawn"
+"""In the command line of a worker (uvicorn spawns them) and of a worker's report process."""
+WARMING_TRIES = 40
+
+
+def spawned_children(pid: int) -> list[int]:
+    found = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(child) for child in found.split()
+            if SPAWNED in Path(f"/proc/{child}/cmdline").read_bytes().decode(errors="replace")]
+
+
+def warm_every_report_process(server: LiveServer, cookie: str) -> None:
+    """Start every worker's report process before measuring: each run's poller opens a new
+    connection, which may reach a worker whose report process has not started, and its start
+    (seconds of imports) would be measured as polling. Polls on fresh connections until every
+    worker has one."""
+    async def poll_once() -> None:
+        client = Connection(server.port, RESEARCHER_COOKIE)
+        client.cookie = cookie
+        status, _ = await client.request("GET", DASHBOARD_PATHS[-1])
+        client.close()
+        assert status == 200, status
+
+    workers = spawned_children(server.process.pid)
+    for _ in range(WARMING_TRIES):
+        if all(spawned_children(worker) for worker in workers):
+            return
+        asyncio.run(poll_once())
+    raise RuntimeError(f"a worker's report process did not start in {WARMING_TRIES} polls")
+
+
+def polled_against_alone(server: LiveServer, args, windows: list[tuple[float, float]]
                          ) -> tuple[list[str], str]:
     """The runs at 300 answers/s, polled and alone in turns: one line each, in order, and the
     comparison's report; the measured polls' windows go to ``windows``."""
     lines: list[str] = []
+    port = server.port
     cookie = asyncio.run(researcher_cookie(port))
+    warm_every_report_process(server, cookie)
     # Unmeasured: the fresh server opens its connections and prepares its statements, and the
     # first poll reads the preloaded tables into memory, once; that was the first measured
     # run's cost (p99 172-213 ms, polled, in two benches), not polling's.
@@ -746,12 +780,13 @@ def during_polls(seen: Observed, windows: list[tuple[float, float]]) -> list[flo
             if any(start <= due <= end for start, end in windows)]
 
 
-def reports_beside_against_within(port: int, threads_port: int, args) -> str:
+def reports_beside_against_within(server: LiveServer, threads_port: int, args) -> str:
     """What computing the reports beside the worker (``REPORT_PROCESS``, the default) saves the
     answers, against computing them in its thread pool: two servers on the same database take
     turns at 300 answers/s with a dashboard polling every ``FREQUENT_POLL_S``, and the p99 of the
     answers that arrived while a poll was in progress is compared, pair by pair. Only those
     answers: the rest of a run, the same for both, would only dilute the difference."""
+    port = server.port
     cookies = {p: asyncio.run(researcher_cookie(p)) for p in (port, threads_port)}
     for p in (port, threads_port):  # each server's first polls (its report process: imports)
         run_load(open_loop_polled(p, cookies[p], args.warmup, FREQUENT_POLL_S / 2, []))
