@@ -54,13 +54,19 @@ class Respondent:
         return reply
 
 
-def surveyed(app, scenario):
-    """Run ``scenario(transport)`` on one event loop, the app's connections closed after."""
+def surveyed(app, respondents: int, scenario):
+    """``respondents`` started (consent and tier 1), then ``scenario(them)``, on one event
+    loop; their clients and the app's connections closed after."""
     async def run():
         transport = httpx.ASGITransport(app=app, raise_app_exceptions=False)
+        people = [Respondent(transport) for _ in range(respondents)]
         try:
-            return await scenario(transport)
+            for person in people:
+                await person.start()
+            return await scenario(people)
         finally:
+            for person in people:
+                await person.http.aclose()
             await app.state.answer_statements.close()
 
     return asyncio.run(run())
@@ -73,10 +79,7 @@ def stored_answers(app) -> list[tuple]:
 
 
 def test_answers_sent_at_once_share_statements_each_stored_once_in_turn(app):
-    async def walk(transport):
-        people = [Respondent(transport) for _ in range(RESPONDENTS)]
-        for person in people:
-            await person.start()
+    async def walk(people):
         rounds = 0
         while not all(p.next["done"] for p in people):
             replies = await asyncio.gather(*(p.answer() for p in people if not p.next["done"]))
@@ -84,7 +87,7 @@ def test_answers_sent_at_once_share_statements_each_stored_once_in_turn(app):
             rounds += 1
         return rounds
 
-    rounds = surveyed(app, walk)
+    rounds = surveyed(app, RESPONDENTS, walk)
     stored = stored_answers(app)
     assert len(stored) == RESPONDENTS * rounds
     assert len({(rid, sid) for rid, sid, _, _ in stored}) == len(stored), "each once"
@@ -110,17 +113,14 @@ def test_answers_sent_at_once_share_statements_each_stored_once_in_turn(app):
 
 
 def test_an_answer_sent_twice_at_once_is_stored_once_and_the_second_told(app):
-    async def twice(transport):
-        people = [Respondent(transport) for _ in range(6)]
-        for person in people:
-            await person.start()
+    async def twice(people):
         twin = people[0]
         body = twin.current()
         replies = await asyncio.gather(twin.answer(body), twin.answer(body),
                                        *(p.answer() for p in people[2:]))
         return replies
 
-    replies = surveyed(app, twice)
+    replies = surveyed(app, 6, twice)
     assert sorted(r.status_code for r in replies[:2]) == [200, 201]
     first, second = sorted(replies[:2], key=lambda r: r.status_code, reverse=True)
     assert second.json() == {**first.json(), "duplicate": True}
@@ -132,10 +132,7 @@ def test_an_answer_sent_twice_at_once_is_stored_once_and_the_second_told(app):
 def test_an_answer_out_of_turn_in_a_batch_gets_the_same_refusal_as_alone(app, settings):
     items = study(settings).items
 
-    async def hasty(transport):
-        people = [Respondent(transport) for _ in range(6)]
-        for person in people:
-            await person.start()
+    async def hasty(people):
         current = people[0].next["item"]["scenario_id"]
         later = next(i for i in items.values() if i.id != current and not i.attention_check)
         body = {"scenario_id": later.id, "option_id": later.options[0].id,
@@ -144,7 +141,7 @@ def test_an_answer_out_of_turn_in_a_batch_gets_the_same_refusal_as_alone(app, se
                                         *(p.answer() for p in people[1:]))
         return together, await people[0].answer(body), later.id
 
-    together, alone, later = surveyed(app, hasty)
+    together, alone, later = surveyed(app, 6, hasty)
     assert together[0].status_code == alone.status_code == 409
     assert together[0].json() == alone.json()
     assert f"{later!r} is not the current dilemma" in alone.json()["detail"]
@@ -162,10 +159,7 @@ def test_a_failing_answer_costs_only_its_own_the_others_of_its_batch_are_stored(
         conn.execute("CREATE TRIGGER refuse_one BEFORE INSERT ON answers "
                      "FOR EACH ROW EXECUTE FUNCTION refuse_one()")
 
-    async def one_bad(transport):
-        people = [Respondent(transport) for _ in range(8)]
-        for person in people:
-            await person.start()
+    async def one_bad(people):
         for person in people:  # past a first attention check: all their next are dilemmas
             while person.next["item"]["attention_check"]:
                 assert (await person.answer()).status_code == 201
@@ -174,7 +168,7 @@ def test_a_failing_answer_costs_only_its_own_the_others_of_its_batch_are_stored(
         return before, await asyncio.gather(people[0].answer(bad),
                                             *(p.answer() for p in people[1:]))
 
-    before, replies = surveyed(app, one_bad)
+    before, replies = surveyed(app, 8, one_bad)
     assert replies[0].status_code == 500
     assert all(r.status_code == 201 for r in replies[1:]), [r.text for r in replies[1:]]
     assert len(stored_answers(app)) == before + 7, "the seven others, stored"
