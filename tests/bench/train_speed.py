@@ -3,7 +3,9 @@
 target every 250 steps), and against the raw env's steps/s (the limit), each pair run
 alternately (tests/bench/interleaved.py). One torch thread. Then where a training step's time
 goes: each part timed alone on a trained run's own env, agent and memory, and the steps/s those
-parts would allow with nothing else to pay, against the raw env's.
+parts would allow with nothing else to pay, against the raw env's; and the matrix products a
+gradient step cannot skip, timed alone, against what the raw-env floor leaves per env step
+(whether any code could meet it with these hyper-parameters on this machine).
 
     .venv/bin/python tests/bench/train_speed.py [--steps N]
 """
@@ -16,6 +18,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
@@ -82,6 +85,35 @@ def per_call_us(call, calls: int = 300, repeats: int = 5) -> float:
     return statistics.median(means)
 
 
+def unavoidable_products(layers: list[torch.nn.Linear], batch: int, double: bool
+                         ) -> tuple[Callable[[], None], float]:
+    """The matrix products no gradient step of this MLP can skip, as one call, and their
+    floating-point operations: the forward pass on the batch, under double DQN a second on its
+    next observations (the target network's, cacheable, is left out), every layer's weight
+    gradient and every hidden layer's input gradient. Timed alone they are what the step would
+    cost with no Python, autograd, loss or optimizer at all."""
+    xs = [torch.randn(batch, layer.in_features) for layer in layers]
+    outs = [torch.empty(batch, layer.out_features) for layer in layers]
+    grads = [torch.empty_like(layer.weight) for layer in layers]
+    input_grads = [torch.empty_like(x) for x in xs]
+    weights = [layer.weight.detach().clone() for layer in layers]
+    biases = [layer.bias.detach().clone() for layer in layers]
+    forwards = 2 if double else 1
+
+    def products() -> None:
+        for _ in range(forwards):
+            for x, w, b, out in zip(xs, weights, biases, outs, strict=True):
+                torch.addmm(b, x, w.t(), out=out)
+        for i in range(len(layers) - 1, -1, -1):
+            torch.mm(outs[i].t(), xs[i], out=grads[i])
+            if i > 0:
+                torch.mm(outs[i], weights[i], out=input_grads[i])
+
+    per_layer = [2 * batch * layer.in_features * layer.out_features for layer in layers]
+    flops = (forwards + 1) * sum(per_layer) + sum(per_layer[1:])
+    return products, flops
+
+
 def step_parts(steps: int) -> list[str]:
     """Each part of a training step alone, in microseconds, on the objects of a run trained
     for ``steps`` (its memory full as a run's is), and the bound they set on steps/s."""
@@ -105,10 +137,14 @@ def step_parts(steps: int) -> list[str]:
                      lambda: trainer.returns.add(obs, 0, 0.0, obs, False, False)),
                  "batch sampled": per_call_us(lambda: memory.sample(config.batch_size)),
                  "gradient step": per_call_us(lambda: agent.learn(batch))}
+        products, flops = unavoidable_products(list(agent.online.layers), config.batch_size,
+                                               config.double)
+        products_us = per_call_us(products)
     learning = (parts["batch sampled"] + parts["gradient step"]) / config.train_freq
     beside_env = parts["greedy action"] + parts["transition stored"] + learning
     bound = 1e6 / (parts["env step"] + beside_env)
     limit_us = parts["env step"] * (1 / RAW_ENV_FLOOR - 1)
+    step_over_products = parts["gradient step"] / products_us
     return ["### Where a training step's time goes (each part alone, median of 5 x 300 calls, "
             "one torch thread)",
             *(f"- {name}: {us:,.1f} µs" for name, us in parts.items()),
@@ -117,7 +153,19 @@ def step_parts(steps: int) -> list[str]:
             f"- with nothing else to pay, a run could make at most {bound:,.0f} steps/s: "
             f"**{bound * parts['env step'] / 1e6:.2f}x** the raw env; the floor "
             f"({RAW_ENV_FLOOR:.2f}x) leaves {limit_us:,.0f} µs per env step for everything "
-            f"beside the env, and acting, storing and learning alone take {beside_env:,.0f} µs"]
+            f"beside the env, and acting, storing and learning alone take {beside_env:,.0f} µs",
+            f"- the matrix products no gradient step can skip (forward passes, weight and "
+            f"hidden-layer gradients; no Python, autograd, loss or optimizer), alone: "
+            f"{products_us:,.1f} µs, {flops / 1e6:.1f} MFLOP at {flops / products_us / 1e3:.1f} "
+            f"GFLOP/s on one thread; the gradient step costs {step_over_products:.2f}x them",
+            f"- one every {config.train_freq} env steps, those products alone cost "
+            f"{products_us / config.train_freq:,.0f} µs per env step, "
+            + (f"{products_us / config.train_freq / limit_us:.1f}x the {limit_us:,.0f} µs the "
+               f"floor leaves: with these hyper-parameters (MLP {config.hidden}, batch "
+               f"{config.batch_size}, a gradient step every {config.train_freq} env steps) the "
+               "floor is out of this machine's reach, whatever the code"
+               if products_us / config.train_freq > limit_us else
+               f"within the {limit_us:,.0f} µs the floor leaves")]
 
 
 SB3_FLOOR = 2.0
