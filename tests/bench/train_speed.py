@@ -162,8 +162,9 @@ def step_parts(steps: int) -> list[str]:
             f"{products_us / config.train_freq:,.0f} µs per env step, "
             + (f"{products_us / config.train_freq / limit_us:.1f}x the {limit_us:,.0f} µs the "
                f"floor leaves: with these hyper-parameters (MLP {config.hidden}, batch "
-               f"{config.batch_size}, a gradient step every {config.train_freq} env steps) the "
-               "floor is out of this machine's reach, whatever the code"
+               f"{config.batch_size}, a gradient step every {config.train_freq} env steps) no "
+               "code meets the floor on this machine unless its matrix products run that many "
+               "times faster than torch's"
                if products_us / config.train_freq > limit_us else
                f"within the {limit_us:,.0f} µs the floor leaves")]
 
