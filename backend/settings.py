@@ -86,9 +86,9 @@ class Settings(BaseSettings):
     answer_batches_in_flight: int = Field(
         default=1, ge=1, le=64,
         description="Batches of answers each worker has with PostgreSQL at once; answers "
-                    "arriving meanwhile wait for the next batch. One per worker makes larger batches, "
-                    "which served more answers saturated than two did, the open loop's tail "
-                    "within the machine's noise (tests/bench/survey_load.py)")
+                    "arriving meanwhile wait for the next batch. One per worker makes larger "
+                    "batches, which served more answers saturated than two did, the open "
+                    "loop's tail within the machine's noise (tests/bench/survey_load.py)")
     switch_interval_ms: float = Field(
         default=1.0, gt=0, le=100,
         description="How long one of a worker's threads (the dashboard's queries, a write waiting "
