@@ -1,14 +1,19 @@
 """Agreement statistics: pure functions over aggregated counts (never over raw rows).
 
-Uses the field's libraries: Wilson intervals as statsmodels computes them (its quantile looked
-up once), Fleiss' kappa from statsmodels.stats.inter_rater, the chi-square test of independence
-from scipy; Cohen's kappa is computed from its definition (tests check it against statsmodels),
-and so is Krippendorff's alpha for nominal data (tests check it against the worked example of
-Krippendorff 2011): the consensus among respondents when each answered a different subset of
-the dilemmas, where Fleiss' kappa (the same raters on every item) does not apply.
+Uses the field's libraries: Wilson intervals as statsmodels computes them (its quantile written
+out as scipy gives it), Fleiss' kappa from statsmodels.stats.inter_rater, the chi-square test of
+independence from scipy; Cohen's kappa is computed from its definition (tests check it against
+statsmodels), and so is Krippendorff's alpha for nominal data (tests check it against the worked
+example of Krippendorff 2011): the consensus among respondents when each answered a different
+subset of the dilemmas, where Fleiss' kappa (the same raters on every item) does not apply.
 
 The functions compare category labels for equality and nothing else, so the caller picks the
 grain: scenario-qualified option ids (the decision unit) or object kinds (the coarse view).
+
+scipy and statsmodels are imported where they are used, not with this module: they are half of a
+worker's start-up (about 2 s of its 4-5 s), and a worker only computes Wilson intervals (the
+results page); Fleiss' kappa and the chi-square tests are the dashboard's, in its report
+process.
 """
 
 from __future__ import annotations
@@ -19,8 +24,6 @@ from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2_contingency, norm
-from statsmodels.stats.inter_rater import fleiss_kappa
 
 from dilemma_contract.vocabulary import NO_COLLISION, UNLISTED
 
@@ -48,10 +51,11 @@ class Proportion:
         return wilson_interval(self.successes, self.n)
 
 
-WILSON_Z = float(norm.isf((1 - CONFIDENCE) / 2))
-"""The normal quantile of a two-sided 95% interval, looked up once (statsmodels'
-``proportion_confint`` looks it up on every call: most of a dashboard poll's intervals' cost,
-about 0.1 ms each and some 500 per poll)."""
+WILSON_Z = 1.959963984540054
+"""The normal quantile of a two-sided ``CONFIDENCE`` interval, ``scipy.stats.norm.isf(0.025)``
+to the last bit (tests/test_analysis.py checks it): statsmodels' ``proportion_confint`` looks it
+up on every call, most of a dashboard poll's intervals' cost, about 0.1 ms each and some 500 per
+poll."""
 
 
 def wilson_interval(successes: int, n: int) -> tuple[float, float]:
@@ -139,6 +143,8 @@ def fleiss(table: np.ndarray) -> float | None:
     used = table[:, table.sum(axis=0) > 0]
     if used.shape[1] < 2:
         return None
+    from statsmodels.stats.inter_rater import fleiss_kappa  # a report's, not a worker's
+
     return float(fleiss_kappa(used, method="fleiss"))
 
 
@@ -226,6 +232,8 @@ def group_test(agree_by_group: Mapping[str, tuple[int, int]],
     rows = list(tested.values())
     test, warning = None, None
     if len(rows) >= 2 and all(sum(col) > 0 for col in zip(*rows, strict=True)):
+        from scipy.stats import chi2_contingency  # a report's, not a worker's
+
         chi2, p, dof, expected = chi2_contingency(np.array(rows))
         test = ChiSquare(chi2=float(chi2), p_value=float(p), dof=int(dof))
         warning = small_sample_warning(expected, {g: n for g, n in (respondents or {}).items()

@@ -2,11 +2,13 @@
 
 import numpy as np
 import pytest
+from scipy.stats import norm
 from statsmodels.stats.inter_rater import cohens_kappa
 from statsmodels.stats.proportion import proportion_confint
 
 from backend.analysis import (
     CONFIDENCE,
+    WILSON_Z,
     Proportion,
     agreement,
     fleiss,
@@ -121,3 +123,7 @@ def test_majority_and_table6():
     six = table6({"rawlsian": [-0.2, -0.25, -0.3]})
     assert six["rawlsian"].mean == pytest.approx(-0.25)
     assert six["rawlsian"].std == pytest.approx(np.std([-0.2, -0.25, -0.3]))
+
+
+def test_the_written_out_quantile_is_scipys():
+    assert float(norm.isf((1 - CONFIDENCE) / 2)) == WILSON_Z

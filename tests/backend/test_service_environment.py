@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -15,3 +17,15 @@ TRAINER_ONLY = ("torch", "gymnasium", "highway_env", "pygame")
                     reason="run by `make test` in the service's own venv")
 def test_no_trainer_dependency_is_installed_beside_the_service():
     assert [m for m in TRAINER_ONLY if importlib.util.find_spec(m) is not None] == []
+
+
+REPORT_ONLY = ("scipy", "statsmodels")
+"""The dashboard's statistics libraries: about 2 s of a worker's start-up if it imported them."""
+
+
+def test_a_worker_starts_without_the_dashboards_statistics_libraries():
+    loaded = subprocess.run(
+        [sys.executable, "-c", "import sys, backend.main; "
+         f"print(','.join(m for m in {REPORT_ONLY!r} if m in sys.modules))"],
+        capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == ""
