@@ -13,10 +13,12 @@ FIXTURES := runs/test-fixtures
 RUN_DIR ?= runs/quickstart
 
 CHROMIUM := /usr/bin/chromium
-# The trainer's tests run in this many processes (pytest-xdist), one per core of the 2-core
-# machine they are sized for; TEST_WORKERS=0 runs them in one. The service's run one after
-# another: their live servers, browsers and latency checks need the cores to themselves.
+# The tests run in this many processes (pytest-xdist), one per core of the 2-core machine they
+# are sized for; TEST_WORKERS=0 runs them in one. The service's tests marked `serial` (they time
+# answers or measure CPU) run after the rest, one after another, with the cores to themselves.
 TEST_WORKERS ?= 2
+SERVICE_TESTS := SERVICE_ONLY=1 DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) \
+  $(SERVICE_BIN)/python -m pytest tests/backend
 
 .PHONY: run train test bench screenshots clean
 
@@ -61,7 +63,8 @@ test: $(TEST_STAMP) $(SERVICE_STAMP) $(CHROMIUM)
 	rm -rf $(FIXTURES)
 	$(BIN)/python -m tests.backend.trained_fixtures $(FIXTURES)
 	$(BIN)/python -m pytest --ignore=tests/backend -n $(TEST_WORKERS)
-	SERVICE_ONLY=1 DILEMMA_TEST_FIXTURES=$(CURDIR)/$(FIXTURES) $(SERVICE_BIN)/python -m pytest tests/backend
+	$(SERVICE_TESTS) -n $(TEST_WORKERS) -m "not serial"
+	$(SERVICE_TESTS) -m serial
 
 # What a reviewer looks at: a scene, a replay at impact and the results page, desktop and phone,
 # en and zh, written to screenshots/ (index.md lists them).

@@ -20,6 +20,8 @@ from tests.backend.helpers import TIER1
 from tests.backend.live import serve_with_runs
 from tests.backend.test_browser_survey import CHROMIUM, CHROMIUM_ARGS
 
+pytestmark = pytest.mark.serial  # the player's clock is checked against the wall's
+
 EMAIL, PASSWORD = "lead@study.example", "correct horse battery"
 
 

@@ -14,6 +14,7 @@ import threading
 import time
 
 import httpx
+import pytest
 from sqlalchemy import Engine, insert
 
 from backend.db import make_engine
@@ -22,6 +23,8 @@ from backend.researchers import add_researcher
 from dilemma_contract.catalog import default_catalog
 from tests.backend.helpers import TIER1
 from tests.backend.live import serve_with_runs
+
+pytestmark = pytest.mark.serial  # it times the survey's answers while reports load the cores
 
 EMAIL, PASSWORD = "loop@study.example", "event-loop-password"
 SURVEY_WITHIN_S = 0.1

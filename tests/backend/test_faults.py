@@ -17,6 +17,8 @@ from tests.backend.conftest import POSTGRES_DSN
 from tests.backend.helpers import TIER1
 from tests.backend.live import LiveServer, server_env
 
+pytestmark = pytest.mark.serial  # its clients retry within a few seconds of a kill
+
 RESPONDENTS = 12
 SURVEYS_EACH = 3
 DEADLINE_S = 120.0

@@ -8,6 +8,8 @@ import argparse
 import asyncio
 import gc
 
+import pytest
+
 from tests.bench.survey_load import (
     START_RESERVE,
     database,
@@ -18,6 +20,8 @@ from tests.bench.survey_load import (
     survey_server,
 )
 from tests.bench.time_slices import Turns, take_turns
+
+pytestmark = pytest.mark.serial  # it loads the cores to saturation on purpose
 
 
 def test_the_open_loop_starts_respondents_ahead_and_stores_every_answer(tmp_path):

@@ -23,6 +23,8 @@ from tests.backend.helpers import researcher_of, respond_choosing
 from tests.backend.live import serve_with_runs
 from tests.backend.test_event_loop import load_study
 
+pytestmark = pytest.mark.serial  # it measures the CPU a worker spends on a report
+
 EMAIL, PASSWORD = "reports@study.example", "reports-in-a-child"
 REPORTS = {  # route -> (report, its parameters)
     "/api/agreement": ("agreement", {"grain": "option"}),
