@@ -37,6 +37,7 @@ from backend.async_statements import (
 from backend.db import LoopConnection, autocommit, make_engine, session_factory
 from backend.limits import BodySizeLimit
 from backend.migrate import upgrade_to_head
+from backend.report_process import import_statistics_libraries
 from backend.security import SecurityHeaders
 from backend.settings import Settings, get_settings
 from backend.survey import SurveyError
@@ -99,6 +100,8 @@ def create_app(settings: Settings | None = None, migrate: bool = True) -> FastAP
     engine = make_engine(settings.resolved_database_url)
     if migrate:
         upgrade_to_head(engine)
+    if not settings.report_process:
+        import_statistics_libraries()
 
     docs = settings.environment != "production"  # see DOCS_CSP; /openapi.json always served
     app = FastAPI(title="Dilemma Lab", version="0.1.0",

@@ -133,6 +133,15 @@ class ReportProcess:
             self._current(settings).submit(report_in_child, settings, name, params))
 
 
+def import_statistics_libraries() -> None:
+    """Import what the reports' statistics need (``backend.analysis`` imports scipy and
+    statsmodels where it uses them, not with itself): a worker computing its reports in its own
+    thread pool (``Settings.report_process`` off) calls this at start, as its first report's
+    seconds of imports would hold the interpreter lock the survey's answers need."""
+    import scipy.stats  # noqa: F401
+    import statsmodels.stats.inter_rater  # noqa: F401
+
+
 REPORT_PROCESS = ReportProcess()
 """This process's reports' child: one per worker, whichever apps the process builds."""
 

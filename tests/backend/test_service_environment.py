@@ -23,9 +23,14 @@ REPORT_ONLY = ("scipy", "statsmodels")
 """The dashboard's statistics libraries: about 2 s of a worker's start-up if it imported them."""
 
 
-def test_a_worker_starts_without_the_dashboards_statistics_libraries():
+@pytest.mark.parametrize("report_process", ["true", "false"])
+def test_only_a_worker_computing_its_own_reports_starts_with_the_statistics_libraries(
+        report_process, tmp_path):
+    env = {**os.environ, "ENVIRONMENT": "test", "SECRET_KEY": "s" * 32,
+           "DATA_DIR": str(tmp_path), "DATABASE_URL": f"sqlite:///{tmp_path / 'survey.db'}",
+           "REPORT_PROCESS": report_process}
     loaded = subprocess.run(
-        [sys.executable, "-c", "import sys, backend.main; "
+        [sys.executable, "-c", "import sys, backend.main; backend.main.app_factory(); "
          f"print(','.join(m for m in {REPORT_ONLY!r} if m in sys.modules))"],
-        capture_output=True, text=True, check=True).stdout.strip()
-    assert loaded == ""
+        env=env, capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == ("" if report_process == "true" else ",".join(REPORT_ONLY))
