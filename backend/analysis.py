@@ -1,11 +1,12 @@
 """Agreement statistics: pure functions over aggregated counts (never over raw rows).
 
 Uses the field's libraries: Wilson intervals as statsmodels computes them (its quantile written
-out as scipy gives it), Fleiss' kappa from statsmodels.stats.inter_rater, the chi-square test of
-independence from scipy; Cohen's kappa is computed from its definition (tests check it against
-statsmodels), and so is Krippendorff's alpha for nominal data (tests check it against the worked
-example of Krippendorff 2011): the consensus among respondents when each answered a different
-subset of the dilemmas, where Fleiss' kappa (the same raters on every item) does not apply.
+out as scipy gives it), Fleiss' kappa from statsmodels.stats.inter_rater, scipy's chi-square test
+of independence (its arithmetic written out, its p-value function called); Cohen's kappa is
+computed from its definition (tests check it against statsmodels), and so is Krippendorff's
+alpha for nominal data (tests check it against the worked example of Krippendorff 2011): the
+consensus among respondents when each answered a different subset of the dilemmas, where
+Fleiss' kappa (the same raters on every item) does not apply.
 
 The functions compare category labels for equality and nothing else, so the caller picks the
 grain: scenario-qualified option ids (the decision unit) or object kinds (the coarse view).
@@ -183,6 +184,26 @@ class ChiSquare:
     p_value: float
     dof: int
 
+    @classmethod
+    def of(cls, observed: np.ndarray) -> tuple[ChiSquare, np.ndarray]:
+        """The test on a table of counts (every row and column sum positive), and its expected
+        counts: ``scipy.stats.chi2_contingency``'s arithmetic step for step, the p-value from
+        the same function it ends in, without its per-call wrapping, which was over half of a
+        groups report's CPU (some 40 tables a report, 0.1 ms each; tests/test_analysis.py
+        compares the two to the last bit)."""
+        from scipy.special import chdtrc  # a report's, not a worker's
+
+        observed = np.asarray(observed, dtype=float)
+        expected = observed.sum(axis=1)[:, None] * observed.sum(axis=0)[None, :] / observed.sum()
+        dof = (observed.shape[0] - 1) * (observed.shape[1] - 1)
+        if dof == 0:
+            return cls(chi2=0.0, p_value=1.0, dof=0), expected
+        if dof == 1:  # Yates' correction: each count half a unit nearer its expectation
+            diff = expected - observed
+            observed = observed + np.minimum(0.5, np.abs(diff)) * np.sign(diff)
+        chi2 = float(((observed - expected) ** 2 / expected).sum())
+        return cls(chi2=chi2, p_value=float(chdtrc(dof, chi2)), dof=dof), expected
+
 
 MIN_EXPECTED_COUNT = 5
 """Cochran's rule: the chi-square approximation needs every expected count to be at least this;
@@ -232,10 +253,7 @@ def group_test(agree_by_group: Mapping[str, tuple[int, int]],
     rows = list(tested.values())
     test, warning = None, None
     if len(rows) >= 2 and all(sum(col) > 0 for col in zip(*rows, strict=True)):
-        from scipy.stats import chi2_contingency  # a report's, not a worker's
-
-        chi2, p, dof, expected = chi2_contingency(np.array(rows))
-        test = ChiSquare(chi2=float(chi2), p_value=float(p), dof=int(dof))
+        test, expected = ChiSquare.of(np.array(rows))
         warning = small_sample_warning(expected, {g: n for g, n in (respondents or {}).items()
                                                   if g in tested})
     return GroupTest(groups, test, warning)

@@ -138,7 +138,7 @@ def import_statistics_libraries() -> None:
     statsmodels where it uses them, not with itself): a worker computing its reports in its own
     thread pool (``Settings.report_process`` off) calls this at start, as its first report's
     seconds of imports would hold the interpreter lock the survey's answers need."""
-    import scipy.stats  # noqa: F401
+    import scipy.special  # noqa: F401
     import statsmodels.stats.inter_rater  # noqa: F401
 
 

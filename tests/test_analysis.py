@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-from scipy.stats import norm
+from scipy.stats import chi2_contingency, norm
 from statsmodels.stats.inter_rater import cohens_kappa
 from statsmodels.stats.proportion import proportion_confint
 
 from backend.analysis import (
     CONFIDENCE,
     WILSON_Z,
+    ChiSquare,
     Proportion,
     agreement,
     fleiss,
@@ -127,3 +128,14 @@ def test_majority_and_table6():
 
 def test_the_written_out_quantile_is_scipys():
     assert float(norm.isf((1 - CONFIDENCE) / 2)) == WILSON_Z
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_chi_square_test_is_scipys_to_the_last_bit(seed):
+    rng = np.random.default_rng(seed)
+    for rows, columns in [(2, 2), (3, 2), (6, 2), (2, 3), (4, 5)] * 20:
+        table = rng.integers(1, rng.choice([8, 300, 100_000]), size=(rows, columns))
+        ours, expected = ChiSquare.of(table)
+        chi2, p, dof, scipys_expected = chi2_contingency(table)
+        assert (ours.chi2, ours.p_value, ours.dof) == (chi2, p, dof), table
+        assert np.array_equal(expected, scipys_expected)
